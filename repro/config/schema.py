@@ -1,0 +1,239 @@
+"""The one pydantic model between YAML files, command-line overrides and the code.
+
+Every default here is either the paper's value (cited) or an assumption that is listed, with its
+reason, in `repro.assumptions`. Unknown keys are rejected everywhere (``extra="forbid"``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+CONTROLLER_NAMES = ("proposed", "trajectory", "vmc_fixed_swing")
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+PosFloat = Annotated[float, Field(gt=0)]
+
+
+class FootConfig(Strict):
+    """Foot collision shape. The paper's kinematics imply a point foot; see assumption A-foot."""
+
+    shape: Literal["sphere", "cylinder"] = "cylinder"
+    radius: PosFloat = 0.03
+    half_width: PosFloat = Field(0.08, description="cylinder half-length along the body y axis [m]")
+
+
+class RobotConfig(Strict):
+    """Table 1 of the paper (b, a, h, l1, l2, m_b, m_t, m_s), hip height of Sec. 3.4."""
+
+    trunk_length: PosFloat = 1.0  # 2b
+    trunk_width: PosFloat = 0.5  # 2a
+    trunk_height: PosFloat = 0.2  # Table 1 h
+    trunk_mass: PosFloat = 55.0
+    thigh_length: PosFloat = 0.35
+    thigh_mass: PosFloat = 7.0
+    shin_length: PosFloat = 0.35
+    shin_mass: PosFloat = 2.0
+    hip_height: PosFloat = 0.6  # Sec. 3.4 h
+    balance_angle_deg: float = Field(30.0, ge=0, lt=90, description="theta_h: +front, -hind")
+    leg_radius: PosFloat = 0.025
+    torque_limit: PosFloat = Field(400.0, description="per joint [N m]")
+    foot: FootConfig = FootConfig()
+
+    @model_validator(mode="after")
+    def _reachable(self) -> "RobotConfig":
+        if self.hip_height >= self.thigh_length + self.shin_length:
+            raise ValueError("hip_height must be shorter than thigh_length + shin_length (leg cannot reach)")
+        return self
+
+
+class PhysicsConfig(Strict):
+    timestep: PosFloat = Field(0.001, description="physics timestep [s]")
+    control_hz: PosFloat = Field(200.0, description="control frequency, Sec. 5 [Hz]")
+    integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] = "implicitfast"
+    friction: float = Field(1.0, gt=0, le=3.0, description="foot-ground sliding friction")
+
+    @model_validator(mode="after")
+    def _timestep_divides_period(self) -> "PhysicsConfig":
+        ratio = (1.0 / self.control_hz) / self.timestep
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(
+                f"timestep {self.timestep} s does not divide the control period "
+                f"1/{self.control_hz} s into a whole number of steps (ratio {ratio:.4f})"
+            )
+        return self
+
+    @property
+    def substeps(self) -> int:
+        return int(round((1.0 / self.control_hz) / self.timestep))
+
+
+class GaitConfig(Strict):
+    name: Literal["trot", "pace"] = "trot"
+    swing_period: PosFloat = Field(0.5, description="T_y, Sec. 3.3 [s]")
+    duty_factor: float = Field(0.5, gt=0, lt=1)
+
+    @property
+    def stance_period(self) -> float:
+        return self.swing_period * self.duty_factor / (1.0 - self.duty_factor)
+
+    @property
+    def cycle_period(self) -> float:
+        return self.swing_period + self.stance_period
+
+
+class SwingConfig(Strict):
+    step_length: PosFloat = Field(0.2, description="S_o [m]")
+    step_height: PosFloat = Field(0.05, description="H_o [m]")
+    mu: float = Field(
+        0.05, ge=0.0, le=0.2, description="stop-time scale of eq. 3; 0 = composite cycloid of ref. [12]"
+    )
+    liftoff_blend: bool = Field(True, description="start each swing from the measured lift-off x")
+
+
+class VMCGains(Strict):
+    """Spring-damper gains of eq. 23 (the paper gives none)."""
+
+    k_vx: float = Field(300.0, ge=0)
+    k_h: float = Field(4000.0, ge=0)
+    k_vz: float = Field(400.0, ge=0)
+    k_phi_x: float = Field(600.0, ge=0)
+    k_omega_x: float = Field(60.0, ge=0)
+    k_psi_y: float = Field(1500.0, ge=0)
+    k_omega_y: float = Field(150.0, ge=0)
+    k_omega_z: float = Field(60.0, ge=0)
+    mass_model: Literal["whole_robot", "trunk"] = Field("whole_robot", description="M in eq. 21")
+
+
+class JointPD(Strict):
+    kp: float = Field(400.0, ge=0)
+    kd: float = Field(12.0, ge=0)
+
+
+class ControllerConfig(Strict):
+    name: Literal["proposed", "trajectory", "vmc_fixed_swing"] = "proposed"
+    target_speed: float | None = Field(
+        None, ge=0, le=2.0, description="v_xd [m/s]; null = S_o / T_stance (kinematically consistent)"
+    )
+    target_height: PosFloat | None = Field(None, description="h_bd [m]; null = robot.hip_height")
+    vmc: VMCGains = VMCGains()
+    swing_pd: JointPD = JointPD()
+    stance_pd: JointPD = JointPD(kp=1000.0, kd=30.0)  # trajectory baseline only; see A-stance-pd
+    fixed_swing_foot: tuple[float, float] = Field(
+        (0.0, 0.05),
+        description="vmc_fixed_swing: swing foot held at (x, lift) in the hip frame [m]; "
+        "the joint values are its IK. Default: the apex of the paper's own swing.",
+    )
+
+
+class FlatTerrain(Strict):
+    kind: Literal["flat"] = "flat"
+
+
+class UnevenTerrain(Strict):
+    """Port of Webots' UnevenTerrain PROTO (the paper's Sec. 5); see repro.model.terrain."""
+
+    kind: Literal["uneven"] = "uneven"
+    height: float = Field(0.2, gt=0, le=2.0, description="size.y of the PROTO: the noise amplitude [m]")
+    size_x: PosFloat = Field(50.0, le=500.0, description="extent along x [m]")
+    size_y: PosFloat = Field(50.0, le=500.0, description="extent along y [m]")
+    x_dim: int = Field(50, ge=2, le=2000, description="grid points along x")
+    y_dim: int = Field(50, ge=2, le=2000, description="grid points along y")
+    octaves: int = Field(3, ge=1, le=10)
+    seed: int | None = Field(None, ge=0, description="randomSeed; null = the run seed")
+    flat_start: float = Field(1.5, ge=0, description="half-size of a flat pad around the start [m]")
+
+
+TerrainConfig = Annotated[Union[FlatTerrain, UnevenTerrain], Field(discriminator="kind")]
+
+
+class InitConfig(Strict):
+    perturbation_deg: float = Field(0.5, ge=0, le=10, description="std of initial roll, pitch, yaw")
+    height_offset: float = Field(0.0, ge=-0.1, le=0.2)
+
+
+class NoiseConfig(Strict):
+    imu_angle_deg: float = Field(0.0, ge=0)
+    gyro_rad_s: float = Field(0.0, ge=0)
+    encoder_rad: float = Field(0.0, ge=0)
+
+
+class FallConfig(Strict):
+    max_roll_deg: float = Field(45.0, gt=0, le=180)
+    max_pitch_deg: float = Field(45.0, gt=0, le=180)
+    min_height: float = Field(0.25, gt=0, description="trunk height above the ground below it [m]")
+
+
+class RunConfig(Strict):
+    """Everything one episode depends on. Its hash (with the code version) is the run_id."""
+
+    controller: ControllerConfig = ControllerConfig()
+    gait: GaitConfig = GaitConfig()
+    swing: SwingConfig = SwingConfig()
+    robot: RobotConfig = RobotConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+    terrain: TerrainConfig = FlatTerrain()
+    init: InitConfig = InitConfig()
+    noise: NoiseConfig = NoiseConfig()
+    fall: FallConfig = FallConfig()
+    duration: PosFloat = Field(20.0, le=3600.0, description="simulated seconds")
+    seed: int = Field(0, ge=0, lt=2**31)
+    stats_start: float = Field(
+        1.0, ge=0, description="statistics window starts here (one gait cycle) [s]"
+    )
+
+    @field_validator("terrain", mode="before")
+    @classmethod
+    def _terrain_by_name(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            from repro.config.files import load_terrain_file
+
+            return load_terrain_file(value)
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "RunConfig":
+        if self.stats_start >= self.duration:
+            raise ValueError(f"stats_start {self.stats_start} must be before duration {self.duration}")
+        return self
+
+    @property
+    def terrain_seed(self) -> int:
+        seed = getattr(self.terrain, "seed", None)
+        return self.seed if seed is None else int(seed)
+
+    @property
+    def target_speed(self) -> float:
+        if self.controller.target_speed is not None:
+            return self.controller.target_speed
+        return self.swing.step_length / self.gait.stance_period
+
+    @property
+    def target_height(self) -> float:
+        return self.controller.target_height or self.robot.hip_height
+
+
+class ExperimentConfig(Strict):
+    """A YAML experiment: a base run and sweep axes whose product is the run grid."""
+
+    name: str = Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$", max_length=64)
+    description: str = ""
+    base: RunConfig = RunConfig()
+    sweep: dict[str, list[Any]] = Field(
+        default_factory=dict, description="dotted RunConfig path -> values; the grid is their product"
+    )
+    include: list[str] = Field(default_factory=list, description="other experiments whose runs belong here")
+
+    @field_validator("sweep")
+    @classmethod
+    def _axes_not_empty(cls, sweep: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for axis, values in sweep.items():
+            if not values:
+                raise ValueError(f"sweep axis '{axis}' is empty")
+        return sweep
+

@@ -1,0 +1,91 @@
+"""The paper's quadruped (Table 1) as an MJCF model built with dm_control.mjcf.
+
+Trunk box with a free joint; four legs with two pitch hinges each (hip, knee; axis +y), thigh and
+shin capsules, a foot at the end of the shin (sphere, or a cylinder lying across the body), and a
+torque motor per joint. Only the feet and the trunk collide, and only with the ground.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import mjcf
+
+from repro.config.schema import RobotConfig
+from repro.control.gait import EPS, LEG_NAMES, SIDE
+from repro.control.kinematics import inverse
+
+JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
+
+
+def hip_offsets(cfg: RobotConfig) -> np.ndarray:
+    """(4, 3) hip positions in the trunk frame: the corners of the trunk (b, a of Table 1)."""
+    b, a = cfg.trunk_length / 2, cfg.trunk_width / 2
+    return np.stack([EPS * b, SIDE * a, np.zeros(4)], axis=1)
+
+
+def nominal_joint_angles(cfg: RobotConfig) -> np.ndarray:
+    """(4, 2) MuJoCo angles with every foot straight below its hip at hip_height (the balance pose)."""
+    theta_h = EPS * np.radians(cfg.balance_angle_deg)
+    q1, q2 = inverse(np.zeros(4), -cfg.hip_height * np.ones(4), cfg.thigh_length, cfg.shin_length, EPS, theta_h)
+    return np.stack([q1, q2], axis=1)
+
+
+def foot_clearance(cfg: RobotConfig) -> float:
+    """Distance from the foot point (end of the shin, the kinematic foot) to the bottom of the foot."""
+    return cfg.foot.radius
+
+
+def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
+    root = mjcf.RootElement(model="quadruped")
+    root.default.geom.contype = 0
+    root.default.geom.conaffinity = 0
+    root.default.joint.armature = 0.01
+    root.asset.add("material", name="trunk_mat", rgba=[0.25, 0.35, 0.6, 1])
+    root.asset.add("material", name="leg_mat", rgba=[0.75, 0.55, 0.25, 1])
+    root.asset.add("material", name="foot_mat", rgba=[0.15, 0.15, 0.15, 1])
+
+    # The free joint is added by the arena on the attachment frame (dm_control's walker pattern).
+    trunk = root.worldbody.add("body", name="trunk")
+    trunk.add(
+        "geom",
+        name="trunk",
+        type="box",
+        size=[cfg.trunk_length / 2, cfg.trunk_width / 2, cfg.trunk_height / 2],
+        mass=cfg.trunk_mass,
+        material="trunk_mat",
+        contype=1,
+    )
+    trunk.add("site", name="imu", size=[0.02])
+
+    ctrl = [-cfg.torque_limit, cfg.torque_limit]
+    for leg, hip in zip(LEG_NAMES, hip_offsets(cfg)):
+        thigh = trunk.add("body", name=f"{leg}_thigh", pos=hip.tolist())
+        thigh.add("joint", name=f"{leg}_hip", type="hinge", axis=[0, 1, 0], range=[-160, 160], limited=True)
+        thigh.add(
+            "geom", name=f"{leg}_thigh", type="capsule", fromto=[0, 0, 0, 0, 0, -cfg.thigh_length],
+            size=[cfg.leg_radius], mass=cfg.thigh_mass, material="leg_mat",
+        )
+        thigh.add("site", name=f"{leg}_hip", size=[0.01])
+        shin = thigh.add("body", name=f"{leg}_shin", pos=[0, 0, -cfg.thigh_length])
+        shin.add("joint", name=f"{leg}_knee", type="hinge", axis=[0, 1, 0], range=[-175, 175], limited=True)
+        shin.add(
+            "geom", name=f"{leg}_shin", type="capsule", fromto=[0, 0, 0, 0, 0, -cfg.shin_length],
+            size=[cfg.leg_radius * 0.8], mass=cfg.shin_mass, material="leg_mat",
+        )
+        foot_pos = [0, 0, -cfg.shin_length]
+        if cfg.foot.shape == "sphere":
+            shin.add("geom", name=f"{leg}_foot", type="sphere", pos=foot_pos, size=[cfg.foot.radius],
+                     mass=0.0, material="foot_mat", contype=1)
+        else:
+            # A cylinder's axis is its local z; zaxis=(0,1,0) lays it across the body.
+            shin.add("geom", name=f"{leg}_foot", type="cylinder", pos=foot_pos, zaxis=[0, 1, 0],
+                     size=[cfg.foot.radius, cfg.foot.half_width], mass=0.0, material="foot_mat", contype=1)
+        shin.add("site", name=f"{leg}_foot", pos=foot_pos, size=[0.01])
+        for joint in ("hip", "knee"):
+            root.actuator.add("motor", name=f"{leg}_{joint}", joint=f"{leg}_{joint}", ctrlrange=ctrl,
+                              ctrllimited=True, gear=[1])
+    return root
+
+
+def total_mass(cfg: RobotConfig) -> float:
+    return cfg.trunk_mass + 4 * (cfg.thigh_mass + cfg.shin_mass)

@@ -1,0 +1,44 @@
+"""The arena: terrain + robot + physics options, compiled into a QuadrupedPhysics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dm_control import mjcf
+
+from repro.config.schema import RunConfig
+from repro.model.robot import build_robot
+from repro.model.terrain import TerrainSurface, add_terrain
+
+ROBOT_PREFIX = "quadruped/"
+
+
+@dataclass(frozen=True)
+class Scene:
+    mjcf_model: mjcf.RootElement
+    terrain: TerrainSurface
+
+
+def build_scene(cfg: RunConfig) -> Scene:
+    arena = mjcf.RootElement(model="arena")
+    arena.option.timestep = cfg.physics.timestep
+    arena.option.integrator = cfg.physics.integrator
+    arena.option.gravity = [0, 0, -9.81]
+    arena.visual.headlight.ambient = [0.4, 0.4, 0.4]
+    arena.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    getattr(arena.visual, "global").offwidth = 1280
+    getattr(arena.visual, "global").offheight = 720
+    arena.asset.add("texture", name="sky", type="skybox", builtin="gradient", rgb1=[0.6, 0.75, 0.9],
+                    rgb2=[0.95, 0.95, 1.0], width=256, height=256)
+    arena.worldbody.add("light", name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1], directional=True,
+                        diffuse=[0.6, 0.6, 0.6])
+    terrain = add_terrain(arena, cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
+
+    robot = build_robot(cfg.robot)
+    for geom in robot.find_all("geom"):
+        if geom.contype:
+            geom.friction = [cfg.physics.friction, 0.005, 0.0001]
+    frame = arena.attach(robot)
+    frame.add("freejoint", name="root")
+    arena.worldbody.add("camera", name="side", mode="trackcom", pos=[0.5, -3.2, 1.2], xyaxes=[1, 0, 0, 0, 0.35, 1])
+    return Scene(mjcf_model=arena, terrain=terrain)

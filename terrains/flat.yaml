@@ -1,0 +1,2 @@
+# Flat ground: one infinite plane at z = 0.
+kind: flat
