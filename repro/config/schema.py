@@ -122,7 +122,7 @@ class ControllerConfig(Strict):
     )
     target_height: PosFloat | None = Field(None, description="h_bd [m]; null = robot.hip_height")
     vmc: VMCGains = VMCGains()
-    swing_pd: JointPD = JointPD()
+    swing_pd: JointPD = JointPD(kp=800.0, kd=16.0)  # see A-swing-pd
     stance_pd: JointPD = JointPD(kp=1000.0, kd=30.0)  # trajectory baseline only; see A-stance-pd
     fixed_swing_foot: tuple[float, float] = Field(
         (0.0, 0.05),

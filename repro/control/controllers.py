@@ -68,6 +68,16 @@ class Leg:
         x, z = kin.forward(q[:, 0], q[:, 1], self.l1, self.l2)
         return np.stack([x, z], axis=-1)
 
+    def stance_height(self, q: np.ndarray, swing: np.ndarray) -> float:
+        """h_b = -(z_F + z_H) / 2 (Sec. 4.2): mean depth of the stance feet below the hips.
+
+        Also eq. 1's h, the hip's height above the ground, when legs are on the ground."""
+        stance = ~swing
+        if not stance.any():
+            return self.hip_height
+        x, z = kin.forward(q[stance, 0], q[stance, 1], self.l1, self.l2)
+        return -float(np.mean(z))
+
     def joint_velocity(self, q: np.ndarray, dp: np.ndarray) -> np.ndarray:
         """dq = J^-1 dp, the velocity feed-forward of a planned foot velocity."""
         return kin.damped_inverse_velocity(kin.jacobian(q[:, 0], q[:, 1], self.l1, self.l2), dp)
@@ -105,9 +115,12 @@ class CycloidSwing:
             lifted = gait.swing & ~self.was_swing
             if lifted.any():
                 p = leg.fk(obs.q)
-                x_f, _ = kin.foot_frame_from_body(p[:, 0], p[:, 1], obs.pitch, leg.hip_height)
+                x_f, _ = kin.foot_frame_from_body(p[:, 0], p[:, 1], obs.pitch, leg.stance_height(obs.q, gait.swing))
                 self.liftoff_x = np.where(lifted, x_f, self.liftoff_x)
         self.was_swing = gait.swing.copy()
+        # Eq. 1: the foot frame sits h below the hip, h measured from the stance legs (so the swing
+        # starts and lands on the ground the robot is standing on, not on a nominal 0.6 m plane).
+        h = leg.stance_height(obs.q, gait.swing)
 
         xs, dxs, zs, dzs = (np.zeros(4) for _ in range(4))
         for i in np.flatnonzero(gait.swing):
@@ -121,7 +134,7 @@ class CycloidSwing:
                 offset = self.liftoff_x[i] + 0.5 * s.step_length
                 xs[i] += offset * (1.0 - progress)
                 dxs[i] -= offset * dxs[i] / s.step_length
-        px, pz = kin.body_from_foot_frame(xs, zs, obs.pitch, leg.hip_height)
+        px, pz = kin.body_from_foot_frame(xs, zs, obs.pitch, h)
         c, sn = np.cos(obs.pitch), np.sin(obs.pitch)
         dp = np.stack([c * dxs - sn * dzs, sn * dxs + c * dzs], axis=-1)
         q_des = leg.ik(px, pz)
@@ -161,7 +174,7 @@ class VirtualModelStance:
         if stance.size == 0:
             return tau, np.full((4, 2), np.nan), np.full(5, np.nan), forces
         p = leg.fk(obs.q)
-        height = -float(np.mean(p[stance, 1]))  # h_b = -(z_F + z_H) / 2
+        height = leg.stance_height(obs.q, gait.swing)
         wrench = vmc.virtual_wrench(
             self.gains, obs.v_heading[0], obs.v_heading[2], height, obs.roll, obs.pitch, obs.omega, self.v_xd, self.h_d
         )

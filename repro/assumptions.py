@@ -1,0 +1,184 @@
+"""The assumptions register: every value the paper leaves out or states inconsistently, with why.
+
+`value` is read from the live defaults in repro.config.schema where there is one, so the register
+cannot drift from the code. `repro assumptions` prints it; the report includes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from repro.config.schema import ControllerConfig, RunConfig, UnevenTerrain
+from repro.model.robot import total_mass
+
+
+@dataclass(frozen=True)
+class Assumption:
+    key: str
+    topic: str
+    value: str
+    paper: str
+    reason: str
+
+
+def _register() -> list[Assumption]:
+    d = RunConfig()
+    c = ControllerConfig()
+    g = c.vmc
+    u = UnevenTerrain()
+    return [
+        Assumption(
+            "A-foot", "foot shape",
+            f"{d.robot.foot.shape}, radius {d.robot.foot.radius} m, half-width {d.robot.foot.half_width} m (across the body)",
+            "not given; the kinematics imply a point foot",
+            "With two pitch joints per leg nothing can act about the support diagonal: sphere feet fall sideways "
+            "within seconds (tests/test_episode.py). A cylinder lying across the body gives a support line; "
+            "0.08 m half-width trotted on flat ground in our runs, 0.03 m did not (reproduction notes; varied in "
+            "the foot-shape experiment).",
+        ),
+        Assumption(
+            "A-vmc-gains", "virtual model gains (eq. 23)",
+            f"K_vx {g.k_vx}, K_h {g.k_h}, K_vz {g.k_vz}, K_phi {g.k_phi_x}, K_omega_x {g.k_omega_x}, "
+            f"K_psi {g.k_psi_y}, K_omega_y {g.k_omega_y}, K_omega_z {g.k_omega_z}",
+            "not given",
+            "Values measured to trot before this project started (reproduction notes); not tuned per claim. "
+            "The gain-sensitivity experiment varies each by x0.5 and x2.",
+        ),
+        Assumption(
+            "A-roll", "roll control",
+            "kept as in eq. 23; it has no effect",
+            "T_x regulates roll",
+            "Q^-1 realises T_x only through lateral foot forces f_y, which a leg with pitch joints alone cannot "
+            "apply (J^T drops f_y). Roll gains x0 and x3 give the same run.",
+        ),
+        Assumption(
+            "A-swing-pd", "swing joint PD",
+            f"kp {c.swing_pd.kp} N m/rad, kd {c.swing_pd.kd} N m s/rad, with velocity feed-forward J^-1 dp",
+            "IK gives joint targets; the tracking law is not given",
+            "The paper assumes the foot follows its plan. Lowest kp of {400, 600, 800, 1000, 1500} (kd = 0.02 kp) "
+            "whose swing tracking RMS on flat-trot is below 1 cm: 400/12 gave 1.28 cm, 600/12 1.01 cm, 800/16 0.79 cm. "
+            "Stiffer swing legs walk slightly slower (0.386 -> 0.362 m/s from 400 to 1500).",
+        ),
+        Assumption(
+            "A-stance-pd", "baseline (i) stance joint PD",
+            f"kp {c.stance_pd.kp} N m/rad, kd {c.stance_pd.kd} N m s/rad",
+            "ref. [14]: trajectory planning for stance legs, gains not given",
+            "Smallest of kp in {400, 1000, 2000, 4000} for which the trunk sags less than 2 cm below the planned "
+            "height on flat ground (400 sagged 2.6 cm and the swing feet dragged); chosen before comparing.",
+        ),
+        Assumption(
+            "A-fixed-swing", "baseline (ii) fixed swing values",
+            f"the IK of the foot at x = {c.fixed_swing_foot[0]} m, lifted {c.fixed_swing_foot[1]} m under the hip",
+            "ref. [15]: fixed values for swing legs, values not given",
+            "The apex of the paper's own swing trajectory: a neutral choice, not tuned.",
+        ),
+        Assumption(
+            "A-baseline-swing", "baseline (i) swing trajectory",
+            "the same eqs. 3-5 as the proposed controller",
+            "ref. [14]'s own trajectory is not described",
+            "Keeps the comparison about the stance control, which is where the paper says the methods differ.",
+        ),
+        Assumption(
+            "A-eq1-h", "h of eq. 1 (foot frame below the hip)",
+            "the measured h_b of Sec. 4.2 (mean depth of the stance feet below the hips)",
+            "'the height from the hip joint to the ground'; 0.6 m in Sec. 3.4",
+            "With a constant 0.6 m the swing started and ended 2 cm off the ground the robot stood on (VMC holds "
+            "h_b ~0.62 m): late touchdowns, 1208 N mean touchdown peaks and 0.065 m/s slip, against 278 N and "
+            "0.018 m/s with the measured height.",
+        ),
+        Assumption(
+            "A-mass", "M in eq. 21",
+            f"{c.vmc.mass_model}: {total_mass(d.robot):.0f} kg",
+            "M, unspecified; the text says leg inertia is ignored",
+            "With the trunk's 55 kg the gravity term misses 36 kg and the robot sags (mass experiment).",
+        ),
+        Assumption(
+            "A-speed", "target speed v_xd",
+            f"S_o / T_stance = {d.target_speed:.2f} m/s",
+            "not given",
+            "The only speed at which a foot that swings S_o forward relative to the hip gives a periodic trot.",
+        ),
+        Assumption(
+            "A-height", "target height h_bd",
+            f"{d.target_height} m (hip to foot centre)",
+            "h = 0.6 m from the hip joint to the ground (Sec. 3.4)",
+            "The foot point is the centre of the foot; the trunk centre stands a foot radius higher.",
+        ),
+        Assumption(
+            "A-torque", "torque limit",
+            f"{d.robot.torque_limit} N m per joint", "not given",
+            "Well above the ~90 N m the proposed controller needs on flat ground; bounds baseline transients.",
+        ),
+        Assumption(
+            "A-physics", "physics timestep and integrator",
+            f"{d.physics.timestep * 1000:g} ms, {d.physics.integrator}, control every {d.physics.substeps} steps "
+            f"({d.physics.control_hz:g} Hz)",
+            "Webots, 200 Hz control; basic timestep not given",
+            "The control period must be a whole number of steps (checked). Convergence in dt: `repro bench`.",
+        ),
+        Assumption(
+            "A-friction", "ground friction", f"{d.physics.friction} (sliding), condim 3", "not given",
+            "Webots' default contact has Coulomb friction 1; flat-trot also holds at 0.8.",
+        ),
+        Assumption(
+            "A-state", "state estimation",
+            "ideal: orientation and angular velocity from the simulator (IMU), joint angles and rates exact; "
+            "trunk velocity from the simulator; optional Gaussian noise (noise.*)",
+            "IMU gives acceleration and angular velocity; velocity estimation not described",
+            "The paper does not describe an estimator; an ideal one isolates the controller.",
+        ),
+        Assumption(
+            "A-kinematics", "kinematic conventions (eqs. 2, 6-10)",
+            "c2, s2 in eqs. 8-9 from phi = arcsin(D) before eps and theta_h; D clipped to [-1, 1]; "
+            "q_hip = eps theta_1, q_knee = theta_2 + theta_h - eps pi/2; z_hip = z_F - h",
+            "eq. 6 then eqs. 8-9 with theta_2; text after eq. 2 prints h - z_F",
+            "The only reading under which IK followed by FK is the identity (tests/test_kinematics.py).",
+        ),
+        Assumption(
+            "A-signs", "sign conventions (eqs. 21, 22)",
+            "pitch positive nose-down about +y (MuJoCo); tau = -J^T f with f the ground force on the robot",
+            "tau = J^T f",
+            "Taken literally (+J^T f) the stance legs push the trunk down and the robot collapses.",
+        ),
+        Assumption(
+            "A-legs", "leg numbering", "0 LF, 1 RF, 2 LH, 3 RH; trot pairs (0, 3), (1, 2)",
+            "Sec. 4.1 lists 2 as right hind and 3 as left hind",
+            "Only with 2 = LH are the paper's trot pairs diagonal.",
+        ),
+        Assumption(
+            "A-liftoff", "swing start",
+            f"liftoff_blend = {d.swing.liftoff_blend}: the swing starts at the measured lift-off x and fades "
+            "into eq. 4 along its own progress",
+            "eq. 4 starts at -S_o/2",
+            "The stance foot rarely ends exactly at -S_o/2; jumping to it costs a torque spike (117 vs 92 N m peak "
+            "in the notes). Landing point and boundary velocities of eq. 4 are unchanged.",
+        ),
+        Assumption(
+            "A-terrain-scale", "uneven terrain extent and grid",
+            f"Webots UnevenTerrain defaults: {u.size_x:g} x {u.size_y:g} m, {u.x_dim} x {u.y_dim} points, "
+            f"{u.octaves} octaves, flat start pad {u.flat_start} m; terrain seed = run seed",
+            "UnevenTerrain PROTO, z dimension 0.2-0.3 m; extent and grid not given",
+            "The proto's defaults are the most likely setting; at 50 m the slopes are gentle (max ~0.006 rad). "
+            "The terrain-scale experiment varies the extent.",
+        ),
+        Assumption(
+            "A-mu-range", "stop-time scale mu",
+            f"{d.swing.mu} (paper), accepted range [0, 0.2]",
+            "mu in (0, 0.2]",
+            "mu = 0 is admitted because it is the composite cycloid of ref. [12], the paper's own reference point.",
+        ),
+        Assumption(
+            "A-window", "statistics window",
+            f"from {d.stats_start} s (one gait cycle) to the end or the fall", "not given",
+            "Excludes the start-up transient from the first lift-off.",
+        ),
+        Assumption(
+            "A-fall", "fall criterion",
+            f"|roll| > {d.fall.max_roll_deg:g} deg, |pitch| > {d.fall.max_pitch_deg:g} deg, or trunk below "
+            f"{d.fall.min_height} m above the ground",
+            "'loses balance', not defined", "A tilt from which this robot does not recover in our runs.",
+        ),
+    ]
+
+
+ASSUMPTIONS: list[Assumption] = _register()

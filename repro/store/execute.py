@@ -1,0 +1,180 @@
+"""Run the planned runs of an experiment into the store: cached, atomic, in parallel, with progress.
+
+The driver (this process) decides what to run, shows progress and writes the experiment summary;
+workers (local processes, or Ray tasks: repro.store.ray_executor) run `execute_run`, which writes one
+complete run folder and returns its summary. Results do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import traceback
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import pandas as pd
+
+from repro.config.experiment import PlannedRun
+from repro.config.schema import RunConfig
+from repro.sim.episode import run_episode
+from repro.sim.metrics import episode_metrics
+from repro.store.runstore import RECORDING_FILE, RunStore, now, provenance, run_id
+
+
+def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
+    ts = result.timeseries
+    sim_time = float(ts.t_s.iloc[-1] + cfg.physics.substeps * cfg.physics.timestep) if len(ts) else 0.0
+    summary: dict[str, Any] = {
+        "run_id": run_id(cfg),
+        "experiment": experiment,
+        "controller": cfg.controller.name,
+        "gait": cfg.gait.name,
+        "terrain": cfg.terrain.model_dump(mode="json") | {"resolved_seed": cfg.terrain_seed},
+        "seed": cfg.seed,
+        "duration_s": cfg.duration,
+        "sim_time_s": sim_time,
+        "status": result.status,
+        "error": result.reason or None,
+        "fell": result.status == "fell",
+        "fall_time_s": result.fall_time_s,
+    }
+    summary.update(episode_metrics(ts, cfg.stats_start))
+    summary["wall_time_s"] = result.wall_time_s
+    summary["physics_wall_time_s"] = result.physics_time_s
+    summary["real_time_factor"] = sim_time / result.wall_time_s if result.wall_time_s > 0 else None
+    summary["axes"] = axes
+    return summary
+
+
+def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict[str, Any], record: bool) -> dict:
+    """Simulate one run and write its folder. Never raises for a bad episode: errors are recorded."""
+    cfg = RunConfig.model_validate(cfg_json)
+    store = RunStore(Path(root))
+    started = now()
+    try:
+        result = run_episode(cfg)
+        summary = build_summary(experiment, cfg, result, axes)
+        extra: dict[str, Path] = {}
+        if record:
+            from repro.record.recording import write_recording
+
+            fd, tmp = tempfile.mkstemp(suffix=".rrd", dir=store.root)
+            os.close(fd)
+            write_recording(result, summary, Path(tmp))
+            extra[RECORDING_FILE] = Path(tmp)
+        store.write_run(experiment, cfg, result.timeseries, summary, provenance(started), extra)
+        return summary
+    except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
+        return {
+            "run_id": run_id(cfg),
+            "experiment": experiment,
+            "controller": cfg.controller.name,
+            "seed": cfg.seed,
+            "status": "error",
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "axes": axes,
+        }
+
+
+@dataclass
+class ExperimentOutcome:
+    experiment: str
+    total: int
+    reused: int
+    ran: int
+    failed: list[dict[str, Any]] = field(default_factory=list)  # status error or diverged
+    summaries: list[dict[str, Any]] = field(default_factory=list)
+
+
+def plan_pending(runs: list[PlannedRun], store: RunStore, force: bool) -> tuple[list[PlannedRun], list[dict]]:
+    pending, done = [], []
+    for run in runs:
+        rid = run_id(run.config)
+        if not force and store.is_complete(run.experiment, rid):
+            done.append(store.read_summary(run.experiment, rid))
+        else:
+            pending.append(run)
+    return pending, done
+
+
+Submit = Callable[[PlannedRun], Any]
+
+
+def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: bool) -> Iterable[dict]:
+    """Yield summaries as local worker processes finish them (in-process for one job)."""
+    if jobs <= 1 or len(runs) <= 1:
+        for run in runs:
+            yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, record)
+        return
+    ctx = get_context("spawn")  # no fork of a process that may hold threads (rich, MuJoCo)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        queue = list(runs)
+        inflight: set[Future] = set()
+        try:
+            while queue or inflight:
+                while queue and len(inflight) < 2 * jobs:  # bounded: the driver never holds the whole grid
+                    run = queue.pop(0)
+                    inflight.add(
+                        pool.submit(
+                            execute_run, run.experiment, run.config.model_dump(mode="json"), str(store.root),
+                            run.axes, record,
+                        )
+                    )  # fmt: skip
+                finished, inflight = wait(inflight, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    yield fut.result()
+        except BaseException:
+            for fut in inflight:
+                fut.cancel()
+            raise
+
+
+def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per run, flattened for analysis, in a stable order (independent of completion order)."""
+    rows = []
+    for s in summaries:
+        row = {k: v for k, v in s.items() if k not in ("terrain", "axes", "traceback")}
+        for k, v in (s.get("terrain") or {}).items():
+            row[f"terrain_{k}"] = v
+        for k, v in (s.get("axes") or {}).items():
+            row[f"axis_{k}"] = v if not isinstance(v, (list, dict)) else str(v)
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    if len(df):
+        df = df.sort_values("run_id", kind="stable").reset_index(drop=True)
+    return df
+
+
+def write_experiment_summary(store: RunStore, experiment: str, expected_ids: set[str]) -> pd.DataFrame:
+    """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace)."""
+    summaries = [s for s in store.experiment_summaries(experiment) if s["run_id"] in expected_ids]
+    df = summary_table(summaries)
+    folder = store.root / experiment
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, write in (("summary.csv", lambda p: df.to_csv(p, index=False)),
+                        ("summary.parquet", lambda p: df.to_parquet(p, index=False))):  # fmt: skip
+        tmp = folder / f".{name}.tmp-{os.getpid()}"
+        write(tmp)
+        os.replace(tmp, folder / name)
+    return df
+
+
+def is_failure(summary: dict[str, Any]) -> bool:
+    return summary.get("status") in ("error", "diverged")
+
+
+def default_jobs() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def eta_text(done: int, total: int, elapsed: float) -> str:
+    if done == 0 or total == 0:
+        return "?"
+    left = elapsed / done * (total - done)
+    return f"{math.ceil(left)} s"
