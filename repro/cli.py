@@ -123,5 +123,8 @@ def assumptions(as_json: Annotated[bool, typer.Option("--json")] = False) -> Non
     out.print(table)
 
 
+# --- commands of the recording, report and benchmark modules (each imports its module lazily) ---
+
+
 def main() -> None:  # pragma: no cover
     app()
