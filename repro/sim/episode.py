@@ -22,7 +22,12 @@ from repro.model.scene import build_scene
 from repro.sim.physics import QuadrupedPhysics, foot_contacts, quat_to_rpy
 from repro.sim.timeseries import TimeseriesBuffer
 
-_UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_UNSTABLE = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
 
 
 @dataclass
