@@ -9,6 +9,7 @@ from typing import Annotated, Optional
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
 err = Console(stderr=True)
@@ -19,7 +20,7 @@ DEFAULT_RUNS = Path("runs")
 
 def _fail(message: str, code: int = 2) -> None:
     for line in message.splitlines():
-        err.print(f"[red]error:[/red] {line}", highlight=False, soft_wrap=True)
+        err.print(Text("error: ", style="red") + Text(line), highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
@@ -63,7 +64,10 @@ def run(
         failed.extend(o.failed)
     if failed:
         for s in failed:
-            err.print(f"[red]failed:[/red] {s['experiment']}/{s['run_id']}: {s.get('error')}", highlight=False)
+            err.print(
+                Text("failed: ", style="red") + Text(f"{s['experiment']}/{s['run_id']}: {s.get('error')}"),
+                highlight=False, soft_wrap=True,
+            )  # fmt: skip
         raise typer.Exit(1)
 
 
@@ -128,3 +132,7 @@ def assumptions(as_json: Annotated[bool, typer.Option("--json")] = False) -> Non
 
 def main() -> None:  # pragma: no cover
     app()
+
+
+if __name__ == "__main__":  # python -m repro.cli
+    main()

@@ -86,7 +86,12 @@ def load_experiment(name_or_path: str) -> ExperimentConfig:
     # Validate every grid point now, so a bad sweep value is reported before anything runs.
     expand(exp, source=str(path), lines=_line_index(path))
     for inc in exp.include:
-        load_experiment(inc)
+        try:
+            load_experiment(inc)
+        except ConfigError as exc:
+            line = _line_index(path).get(("include",))
+            where = f"{path}:{line}" if line else str(path)
+            raise ConfigError(f"{where}: include: {str(exc).splitlines()[0]}") from None
     return exp
 
 
@@ -100,6 +105,16 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
                 raise ConfigError(f"--set {dotted}: '{key}' is not a section")
         node = node[key]
     node[keys[-1]] = value
+
+
+def _get_dotted(data: dict[str, Any], dotted: str) -> Any:
+    """The resolved value at a sweep axis (e.g. a terrain name resolves to its kind)."""
+    node: Any = data
+    for key in dotted.split("."):
+        node = node[key]
+    if isinstance(node, dict):
+        return node.get("kind", str(node))
+    return node
 
 
 def expand(
@@ -130,7 +145,8 @@ def expand(
             raise ConfigError(
                 "\n".join(f"{prefix}: sweep point ({where}): {m.split(': ', 1)[1]}" for m in text.splitlines())
             ) from None
-        runs.append(PlannedRun(exp.name, cfg, point))
+        resolved = cfg.model_dump(mode="json")
+        runs.append(PlannedRun(exp.name, cfg, {axis: _get_dotted(resolved, axis) for axis in point}))
     return runs
 
 

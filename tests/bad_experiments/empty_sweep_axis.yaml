@@ -1,0 +1,3 @@
+name: sweep
+sweep:
+  seed: []

@@ -1,0 +1,3 @@
+name: typo
+base:
+  controler: {name: proposed}

@@ -1,0 +1,2 @@
+name: inc
+include: [no-such-experiment]

@@ -1,0 +1,3 @@
+name: terr
+base:
+  terrain: mountains

@@ -1,0 +1,4 @@
+name: mu
+base:
+  swing:
+    mu: 0.3

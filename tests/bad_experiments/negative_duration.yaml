@@ -1,0 +1,3 @@
+name: neg
+base:
+  duration: -5

@@ -1,0 +1,3 @@
+name: sweepkey
+sweep:
+  controler.name: [proposed]

@@ -1,0 +1,3 @@
+name: esc
+base:
+  terrain: ../../etc/passwd

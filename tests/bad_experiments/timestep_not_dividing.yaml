@@ -1,0 +1,4 @@
+name: dt
+base:
+  physics:
+    timestep: 0.003

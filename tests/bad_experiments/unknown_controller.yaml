@@ -1,0 +1,4 @@
+name: ctrl
+base:
+  controller:
+    name: mpc

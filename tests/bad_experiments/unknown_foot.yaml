@@ -1,0 +1,5 @@
+name: foot
+base:
+  robot:
+    foot:
+      shape: cube

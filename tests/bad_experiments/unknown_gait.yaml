@@ -1,0 +1,4 @@
+name: gait
+base:
+  gait:
+    name: gallop

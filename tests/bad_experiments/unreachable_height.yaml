@@ -1,0 +1,4 @@
+name: reach
+base:
+  robot:
+    hip_height: 0.8

@@ -1,0 +1,3 @@
+name: wrong-type
+base:
+  duration: twenty

@@ -1,0 +1,2 @@
+name: obj
+base: !!python/object/apply:os.system ["echo pwned"]

@@ -1,0 +1,204 @@
+"""Declarative experiments: bad-file corpus, sweep expansion, run ids, the cached/resumable store, --jobs."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from repro.cli import app
+from repro.config.experiment import expand, load_experiment, with_overrides
+from repro.config.files import ConfigError
+from repro.config.schema import RunConfig
+from repro.store.runstore import run_id
+
+runner = CliRunner()
+BAD = Path(__file__).parent / "bad_experiments"
+
+# file -> a fragment the one-line error must contain (besides the file name)
+EXPECTED = {
+    "key_typo.yaml": "base.controler: unknown field",
+    "wrong_type.yaml": "base.duration: Input should be a valid number",
+    "negative_duration.yaml": "base.duration: Input should be greater than 0",
+    "mu_out_of_range.yaml": "base.swing.mu: Input should be less than or equal to 0.2",
+    "timestep_not_dividing.yaml": "does not divide the control period",
+    "unknown_controller.yaml": "base.controller.name: Input should be 'proposed', 'trajectory' or 'vmc_fixed_swing'",
+    "unknown_gait.yaml": "base.gait.name: Input should be 'trot' or 'pace'",
+    "missing_terrain.yaml": "unknown terrain 'mountains'",
+    "empty_sweep_axis.yaml": "sweep axis 'seed' is empty",
+    "invalid_yaml.yaml": "invalid YAML",
+    "empty.yaml": "file is empty",
+    "terrain_path_escape.yaml": "must be a name from terrains/ (no paths)",
+    "sweep_bad_value.yaml": "sweep point (terrain.height=-1.0): terrain.height: Input should be greater than 0",
+    "sweep_unknown_path.yaml": "controler: unknown field",
+    "yaml_object_construction.yaml": "invalid YAML: could not determine a constructor",
+    "not_a_mapping.yaml": "top level must be a mapping",
+    "bad_name.yaml": "name: String should match pattern",
+    "unknown_foot.yaml": "base.robot.foot.shape: Input should be 'sphere' or 'cylinder'",
+    "unreachable_height.yaml": "leg cannot reach",
+    "missing_include.yaml": "include: unknown experiment 'no-such-experiment'",
+}
+
+
+def test_corpus_is_complete():
+    assert {p.name for p in BAD.glob("*.yaml")} == set(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_bad_file_gives_one_line_error_and_exit_2(name):
+    path = BAD / name
+    res = runner.invoke(app, ["validate", str(path)])
+    assert res.exit_code == 2
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1, res.output
+    assert lines[0].startswith("error: ")
+    assert EXPECTED[name] in lines[0]
+    if name not in ("missing_include.yaml",):
+        assert str(path) in lines[0]
+    assert "Traceback" not in res.output
+    # run refuses it the same way, before simulating anything
+    res = runner.invoke(app, ["run", str(path), "--out", "/nonexistent/never-written"])
+    assert res.exit_code == 2 and EXPECTED[name] in res.output
+
+
+def test_missing_file_and_unknown_name():
+    for target, fragment in (("nope/missing.yaml", "file not found"), ("no-such-exp", "unknown experiment")):
+        res = runner.invoke(app, ["validate", target])
+        assert res.exit_code == 2 and fragment in res.output
+
+
+def test_yaml_is_loaded_safely(tmp_path):
+    marker = tmp_path / "pwned"
+    bad = tmp_path / "evil.yaml"
+    bad.write_text(f'name: evil\nbase: !!python/object/apply:os.system ["touch {marker}"]\n')
+    res = runner.invoke(app, ["validate", str(bad)])
+    assert res.exit_code == 2 and not marker.exists()
+
+
+def test_every_shipped_experiment_is_valid():
+    res = runner.invoke(app, ["validate", *map(str, sorted(Path("experiments").glob("*.yaml")))])
+    assert res.exit_code == 0, res.output
+
+
+def test_sweep_expansion_counts():
+    assert len(expand(load_experiment("terrain-sweep"))) == 3 * 6 * 5
+    assert len(expand(load_experiment("controller-comparison"))) == 3 * 2 * 5
+    assert len(expand(load_experiment("flat-trot"))) == 1
+    exp = with_overrides(load_experiment("terrain-sweep"), seeds=2, sets=["sweep.terrain.height=[0.2, 0.3]"])
+    runs = expand(exp)
+    assert len(runs) == 3 * 2 * 2
+    assert {r.config.terrain.height for r in runs} == {0.2, 0.3}
+    assert len({run_id(r.config) for r in runs}) == len(runs)
+
+
+def test_overrides_are_validated_like_files():
+    exp = load_experiment("flat-trot")
+    for kwargs, fragment in (
+        ({"duration": -1.0}, "duration"),
+        ({"sets": ["swing.mu=0.5"]}, "swing.mu"),
+        ({"sets": ["controller.nmae=proposed"]}, "unknown field"),
+        ({"sets": ["novalue"]}, "expected dotted.path=value"),
+        ({"seeds": 0}, "at least 1"),
+    ):
+        with pytest.raises(ConfigError, match=fragment):
+            with_overrides(exp, **kwargs)
+    res = runner.invoke(app, ["run", "flat-trot", "--set", "physics.timestep=0.003", "--out", "/nonexistent/x"])
+    assert res.exit_code == 2 and "does not divide" in res.output
+
+
+def test_run_id_is_stable_and_changes_with_any_resolved_field():
+    base = RunConfig()
+    assert run_id(base) == run_id(RunConfig.model_validate(base.model_dump(mode="json")))
+    assert run_id(base) == run_id(RunConfig())
+    variants = [
+        {"seed": 1},
+        {"duration": 19.0},
+        {"controller": {"vmc": {"k_h": 4001.0}}},
+        {"robot": {"foot": {"half_width": 0.081}}},
+        {"terrain": "uneven"},
+        {"physics": {"friction": 0.8}},
+        {"swing": {"mu": 0.0}},
+    ]
+    ids = {run_id(RunConfig.model_validate(v)) for v in variants}
+    assert len(ids) == len(variants) and run_id(base) not in ids
+
+
+def _experiment_file(tmp_path: Path, n_seeds: int, duration: float = 1.0) -> Path:
+    path = tmp_path / "mini.yaml"
+    path.write_text(
+        "name: mini\ndescription: test sweep\nbase:\n"
+        f"  duration: {duration}\n  stats_start: 0.5\nsweep:\n  seed: {list(range(n_seeds))}\n"
+    )
+    return path
+
+
+def _complete_runs(store: Path) -> list[Path]:
+    return sorted(p for p in (store / "mini").iterdir() if p.is_dir() and (p / "summary.json").exists())
+
+
+def test_second_run_simulates_nothing_and_force_reruns(tmp_path):
+    exp = _experiment_file(tmp_path, 2)
+    store = tmp_path / "runs"
+    args = ["run", str(exp), "--out", str(store), "--no-record", "-j", "1"]
+    first = runner.invoke(app, args)
+    assert first.exit_code == 0 and "2 simulated, 0 reused" in first.output
+    mtimes = {p: (p / "summary.json").stat().st_mtime_ns for p in _complete_runs(store)}
+    second = runner.invoke(app, args)
+    assert second.exit_code == 0 and "0 simulated, 2 reused" in second.output
+    assert {p: (p / "summary.json").stat().st_mtime_ns for p in _complete_runs(store)} == mtimes
+    third = runner.invoke(app, args + ["--force"])
+    assert "2 simulated" in third.output
+
+
+def test_killed_sweep_is_completed_by_the_rerun(tmp_path):
+    exp = _experiment_file(tmp_path, 6, duration=2.0)
+    store = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "repro.cli", "run", str(exp), "--out", str(store), "--no-record", "-j", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (store / "mini").is_dir() and len(_complete_runs(store)) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = _complete_runs(store)
+    assert 2 <= len(done_before) < 6
+    res = runner.invoke(app, ["run", str(exp), "--out", str(store), "--no-record", "-j", "1"])
+    assert res.exit_code == 0, res.output
+    assert f"{len(done_before)} reused" in res.output
+    runs = _complete_runs(store)
+    assert len(runs) == 6
+    assert not [p for p in (store / "mini").iterdir() if p.name.startswith(".tmp-")]
+    table = pd.read_csv(store / "mini" / "summary.csv")
+    assert len(table) == 6 and table.run_id.is_unique and sorted(table.seed) == list(range(6))
+
+
+def test_jobs_do_not_change_results(tmp_path):
+    exp = _experiment_file(tmp_path, 3)
+    tables = []
+    for jobs in ("1", "2"):
+        store = tmp_path / f"runs{jobs}"
+        res = runner.invoke(app, ["run", str(exp), "--out", str(store), "--no-record", "-j", jobs])
+        assert res.exit_code == 0, res.output
+        df = pd.read_csv(store / "mini" / "summary.csv")
+        tables.append(df.drop(columns=["wall_time_s", "physics_wall_time_s", "real_time_factor"]))
+    pd.testing.assert_frame_equal(*tables)
+
+
+def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    path = tmp_path / "mini.yaml"
+    path.write_text(
+        "name: mini\nbase:\n  duration: 1.0\n  stats_start: 0.5\n  robot: {torque_limit: 1.0e12}\n"
+        "sweep:\n  controller.swing_pd.kp: [800.0, 1.0e+10]\n"
+    )
+    res = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "runs"), "--no-record", "-j", "1"])
+    assert res.exit_code == 1
+    assert "failed: mini/" in res.output and "diverged" in res.output
+    table = pd.read_csv(tmp_path / "runs" / "mini" / "summary.csv")
+    assert sorted(table.status) == ["diverged", "ok"]
