@@ -24,17 +24,17 @@ def _sample_reachable(rng, n):
 def test_ik_then_fk_is_identity(leg_eps):
     rng = np.random.default_rng(1)
     x, z = _sample_reachable(rng, 2000)
-    q1, q2 = kin.inverse(x, z, L1, L2, leg_eps, leg_eps * np.radians(30))
-    fx, fz = kin.forward(q1, q2, L1, L2)
+    q1, q2 = kin.inverse_array(x, z, L1, L2, leg_eps, leg_eps * np.radians(30))
+    fx, fz = kin.forward_array(q1, q2, L1, L2)
     assert np.max(np.hypot(fx - x, fz - z)) < 1e-12
     # knees point to the body centre: front knees bend with q2 < 0, hind with q2 > 0
     assert np.all(leg_eps * q2 < 0)
 
 
 def test_paper_angles_are_zero_near_balance_pose():
-    eps = EPS
+    eps = np.array(EPS)
     th = eps * np.radians(30)
-    t1, t2 = kin.paper_ik(np.zeros(4), -0.6 * np.ones(4), L1, L2, eps, th)
+    t1, t2 = kin.paper_ik_array(np.zeros(4), -0.6 * np.ones(4), L1, L2, eps, th)
     # theta_h = 30 deg makes theta_2 ~ 0 at the nominal 0.6 m stance (Sec. 3.4)
     assert np.all(np.abs(np.degrees(t2)) < 3)
     q1, q2 = kin.paper_to_joint(t1, t2, eps, th)
@@ -56,7 +56,7 @@ def _random_state(ph, rng):
     d.qpos[3:7] = quat / np.linalg.norm(quat)
     q = np.empty((4, 2))
     q[:, 0] = rng.uniform(-0.8, 0.8, 4)
-    q[:, 1] = -EPS * rng.uniform(0.3, 2.2, 4)
+    q[:, 1] = -np.array(EPS) * rng.uniform(0.3, 2.2, 4)
     ph.set_joint_angles(q)
     mujoco.mj_kinematics(ph.model.ptr, d.ptr)
     mujoco.mj_comPos(ph.model.ptr, d.ptr)
@@ -72,12 +72,13 @@ def test_ik_agrees_with_mujoco_foot_sites(physics):
         rot = ph.data.xmat[ph.ids.trunk_body].reshape(3, 3)
         site = (ph.foot_positions() - ph.data.qpos[0:3]) @ rot - hips  # trunk frame, from each hip
         assert np.max(np.abs(site[:, 1])) < 1e-9  # planar legs
-        x, z = kin.forward(q[:, 0], q[:, 1], L1, L2)
+        x, z = kin.forward_array(q[:, 0], q[:, 1], L1, L2)
         np.testing.assert_allclose(site[:, 0], x, atol=1e-9)
         np.testing.assert_allclose(site[:, 2], z, atol=1e-9)
         # and IK of the MuJoCo site recovers the joint angles
-        q1, q2 = kin.inverse(site[:, 0], site[:, 2], L1, L2, EPS, EPS * np.radians(30))
-        x2, z2 = kin.forward(q1, q2, L1, L2)
+        eps = np.array(EPS)
+        q1, q2 = kin.inverse_array(site[:, 0], site[:, 2], L1, L2, eps, eps * np.radians(30))
+        x2, z2 = kin.forward_array(q1, q2, L1, L2)
         assert np.max(np.hypot(x2 - site[:, 0], z2 - site[:, 2])) < 1e-6
 
 
@@ -89,7 +90,7 @@ def test_jacobian_agrees_with_mj_jacsite(physics):
     for _ in range(100):
         q = _random_state(ph, rng)
         rot = d.xmat[ph.ids.trunk_body].reshape(3, 3)
-        jac = kin.jacobian(q[:, 0], q[:, 1], L1, L2)
+        jac = np.stack(kin.jacobian_array(q[:, 0], q[:, 1], L1, L2), axis=-1).reshape(4, 2, 2)
         for leg in range(4):
             mujoco.mj_jacSite(m, d, jacp, None, ph.ids.foot_sites[leg])
             j_body = rot.T @ jacp[:, ph.ids.dof[2 * leg : 2 * leg + 2]]  # world -> trunk axes
@@ -99,14 +100,14 @@ def test_jacobian_agrees_with_mj_jacsite(physics):
 
 def test_damped_inverse_velocity_is_exact_away_from_singularity():
     rng = np.random.default_rng(4)
-    q1, q2 = rng.uniform(-1, 1, 50), rng.uniform(0.5, 2.0, 50)
-    jac = kin.jacobian(q1, q2, L1, L2)
-    dq = rng.standard_normal((50, 2))
-    dp = np.einsum("nij,nj->ni", jac, dq)
-    np.testing.assert_allclose(kin.damped_inverse_velocity(jac, dp, damping=1e-9), dq, atol=1e-6)
+    for _ in range(50):
+        q1, q2 = rng.uniform(-1, 1), rng.uniform(0.5, 2.0)
+        a, b, c, d = kin.jacobian(q1, q2, L1, L2)
+        dq = rng.standard_normal(2)
+        dx, dz = a * dq[0] + b * dq[1], c * dq[0] + d * dq[1]
+        np.testing.assert_allclose(kin.damped_inverse_velocity((a, b, c, d), dx, dz, damping=1e-9), dq, atol=1e-6)
     # bounded at the straight-leg singularity
-    js = kin.jacobian(np.zeros(1), np.zeros(1), L1, L2)
-    assert np.all(np.isfinite(kin.damped_inverse_velocity(js, np.array([[0.0, 1.0]]))))
+    assert np.all(np.isfinite(kin.damped_inverse_velocity(kin.jacobian(0.0, 0.0, L1, L2), 0.0, 1.0)))
 
 
 def test_foot_frame_transform_round_trip_and_pitch_sign():

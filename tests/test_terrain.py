@@ -158,7 +158,8 @@ def test_flat_start_pad() -> None:
 def test_yaml_files_validate() -> None:
     assert FlatTerrain.model_validate(load_terrain_file("flat")) == FlatTerrain()
     u = UnevenTerrain.model_validate(load_terrain_file("uneven"))
-    assert (u.x_dim, u.y_dim, u.octaves, u.seed, u.size_x, u.size_y) == (50, 50, 3, 1, 50.0, 50.0)
+    # Webots' grid and extent; the seed follows the run seed (null), so seed sweeps vary the terrain
+    assert (u.x_dim, u.y_dim, u.octaves, u.seed, u.size_x, u.size_y) == (50, 50, 3, None, 50.0, 50.0)
 
 
 # ---------------------------------------------------------------- MuJoCo agreement

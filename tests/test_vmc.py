@@ -17,8 +17,8 @@ def _feet(rng, legs):
     leg = Leg.from_config(RunConfig())
     x = rng.uniform(-0.1, 0.1, 4)
     z = -rng.uniform(0.5, 0.65, 4)
-    p = leg.hips + np.stack([x, np.zeros(4), z], axis=1)
-    return p[list(legs)]
+    p = np.array(leg.hips) + np.stack([x, np.zeros(4), z], axis=1)
+    return [tuple(row) for row in p[list(legs)]]
 
 
 def test_det_q_closed_form_and_trot_regular():
@@ -37,7 +37,8 @@ def test_pace_q_singular_and_least_squares_used():
         assert vmc.det_q_closed_form(pu, pv) == 0.0
         assert np.linalg.matrix_rank(vmc.q_matrix(pu, pv)) < 6
         rhs = np.array([10.0, 0.0, 900.0, 0.0, 5.0, 1.0])
-        f, lstsq = vmc.foot_forces(rhs, np.stack([pu, pv]))
+        f, lstsq = vmc.foot_forces(rhs, [pu, pv])
+        f = np.array(f)
         assert lstsq and np.all(np.isfinite(f))
         # it is the least-squares solution: the residual is orthogonal to Q's range (normal equations),
         # and of minimum norm (no component in Q's null space)
@@ -52,14 +53,24 @@ def test_pace_q_singular_and_least_squares_used():
 def test_trot_solution_realises_the_wrench():
     rng = np.random.default_rng(2)
     pu, pv = _feet(rng, (0, 3))
-    rhs = vmc.wrench_vector(np.array([20.0, 50.0, 3.0, -4.0, 2.0]), *vmc.gravity_term(91.0, 0.05))
-    f, lstsq = vmc.foot_forces(rhs, np.stack([pu, pv]))
+    rhs = vmc.wrench_vector((20.0, 50.0, 3.0, -4.0, 2.0), *vmc.gravity_term(91.0, 0.05))
+    f, lstsq = vmc.foot_forces(rhs, [pu, pv])
+    f = np.array(f)
     assert not lstsq
     assert f[:, 0].sum() == pytest.approx(rhs[0])
     assert f[:, 2].sum() == pytest.approx(rhs[2])
     assert f[0, 1] == pytest.approx(f[1, 1])  # the sixth constraint f_yu = f_yv
     torque = np.cross(pu, f[0]) + np.cross(pv, f[1])
     np.testing.assert_allclose(torque, rhs[3:], atol=1e-9)
+
+
+def test_closed_form_pair_solve_equals_q_inverse():
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        pu, pv = _feet(rng, PAIRS["trot"][rng.integers(2)])
+        rhs = tuple(rng.standard_normal(6) * 300)
+        fu, fv = vmc.solve_pair(rhs, pu, pv)
+        np.testing.assert_allclose(np.r_[fu, fv], np.linalg.solve(vmc.q_matrix(pu, pv), rhs), atol=1e-9)
 
 
 def test_gravity_term_boundaries():
@@ -71,14 +82,14 @@ def test_gravity_term_boundaries():
 
 def test_torques_satisfy_virtual_work():
     rng = np.random.default_rng(3)
-    q1, q2 = rng.uniform(-0.6, 0.6, 10), rng.uniform(-2, -0.3, 10)
-    jac = kin.jacobian(q1, q2, 0.35, 0.35)
-    f = rng.standard_normal((10, 2)) * 100
-    tau = vmc.stance_torques(jac, f)
-    dq = rng.standard_normal((10, 2)) * 1e-3
-    dp = np.einsum("nij,nj->ni", jac, dq)
-    # the leg does work -f.dp on the ground: tau . dq = -f . dp
-    np.testing.assert_allclose(np.sum(tau * dq, axis=1), -np.sum(f * dp, axis=1), rtol=1e-9, atol=1e-12)
+    for _ in range(20):
+        jac = kin.jacobian(rng.uniform(-0.6, 0.6), rng.uniform(-2, -0.3), 0.35, 0.35)
+        fx, fz = rng.standard_normal(2) * 100
+        tau = vmc.stance_torques(jac, fx, fz)
+        dq = rng.standard_normal(2) * 1e-3
+        dp = (jac[0] * dq[0] + jac[1] * dq[1], jac[2] * dq[0] + jac[3] * dq[1])
+        # the leg does work -f.dp on the ground: tau . dq = -f . dp
+        assert tau[0] * dq[0] + tau[1] * dq[1] == pytest.approx(-(fx * dp[0] + fz * dp[1]), rel=1e-9, abs=1e-12)
 
 
 @pytest.mark.parametrize("legs", [(0, 1, 2, 3), (0, 3), (1, 2)])
@@ -92,23 +103,25 @@ def test_vmc_torques_hold_the_robot_in_static_stance(legs):
                   terrain, np.random.default_rng(0))
     leg = Leg.from_config(cfg)
     q = nominal_joint_angles(cfg.robot)
-    feet = leg.hips[list(legs)] + np.stack(
-        [*kin.forward(q[list(legs), 0], q[list(legs), 1], 0.35, 0.35)], axis=1
-    )[:, [0, 0, 1]] * [1, 0, 1]
+    feet = []
+    for i in legs:
+        x, z = kin.forward(q[i, 0], q[i, 1], 0.35, 0.35)
+        hx, hy, hz = leg.hips[i]
+        feet.append((hx + x, hy, hz + z))
     mass = total_mass(cfg.robot)
-    rhs = vmc.wrench_vector(np.zeros(5), *vmc.gravity_term(mass, 0.0))
+    rhs = vmc.wrench_vector((0.0,) * 5, *vmc.gravity_term(mass, 0.0))
     f, _ = vmc.foot_forces(rhs, feet)
+    f = np.array(f)
     assert f[:, 2].sum() == pytest.approx(mass * 9.81, rel=1e-9)
-    jac = kin.jacobian(q[list(legs), 0], q[list(legs), 1], 0.35, 0.35)
-    tau = vmc.stance_torques(jac, f[:, [0, 2]])
     # Static equilibrium of each stance leg (legs massless, as in eq. 22's model): joint torque
     # balances the ground force, J^T f + tau = 0, checked against MuJoCo's Jacobian of the foot site.
     jacp = np.zeros((3, m.nv))
     for i, leg_i in enumerate(legs):
+        tau = vmc.stance_torques(kin.jacobian(q[leg_i, 0], q[leg_i, 1], 0.35, 0.35), f[i, 0], f[i, 2])
         mujoco.mj_jacSite(m, d, jacp, None, ph.ids.foot_sites[leg_i])
         jl = jacp[:, ph.ids.dof[2 * leg_i : 2 * leg_i + 2]]
         f_world = np.array([f[i, 0], 0.0, f[i, 2]])
-        np.testing.assert_allclose(jl.T @ f_world + tau[i], 0.0, atol=1e-6)
+        np.testing.assert_allclose(jl.T @ f_world + np.array(tau), 0.0, atol=1e-6)
 
 
 def test_gait_pairs_alternate():

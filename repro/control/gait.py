@@ -8,42 +8,38 @@ The schedule is open loop in time, as in the paper (contact feedback is its futu
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
+from typing import NamedTuple
 
 from repro.config.schema import GaitConfig
 
 LEG_NAMES = ("LF", "RF", "LH", "RH")
-EPS = np.array([1.0, 1.0, -1.0, -1.0])  # eq. 10: +1 front, -1 hind
-SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # +y left, -y right
+EPS = (1.0, 1.0, -1.0, -1.0)  # eq. 10: +1 front, -1 hind
+SIDE = (1.0, -1.0, 1.0, -1.0)  # +y left, -y right
 PAIRS = {"trot": ((0, 3), (1, 2)), "pace": ((0, 2), (1, 3))}
 
 
-@dataclass(frozen=True)
-class GaitState:
-    swing: np.ndarray  # bool (4,): leg is in swing
-    swing_time: np.ndarray  # (4,) seconds since lift-off (valid in swing)
-    stance_time: np.ndarray  # (4,) seconds since touchdown (valid in stance)
-    phase: np.ndarray  # (4,) in [0, 1): 0 = lift-off, 1 - duty = touchdown
+class GaitState(NamedTuple):
+    swing: tuple[bool, ...]  # leg is in swing
+    swing_time: tuple[float, ...]  # seconds since lift-off (valid in swing)
+    stance_time: tuple[float, ...]  # seconds since touchdown (valid in stance)
+    phase: tuple[float, ...]  # in [0, 1): 0 = lift-off, 1 - duty = touchdown
 
 
 class GaitScheduler:
     def __init__(self, cfg: GaitConfig):
         self.cycle = cfg.cycle_period
-        self.swing_period = cfg.swing_period
         self.swing_fraction = cfg.swing_period / cfg.cycle_period
-        offsets = np.zeros(4)
-        for leg in PAIRS[cfg.name][1]:
-            offsets[leg] = 0.5  # the second pair lifts off half a cycle later
-        self.offsets = offsets
+        second = PAIRS[cfg.name][1]
+        # the second pair lifts off half a cycle later
+        self.offsets = tuple(0.5 if leg in second else 0.0 for leg in range(4))
 
     def __call__(self, t: float) -> GaitState:
-        phase = np.mod(t / self.cycle - self.offsets, 1.0)
-        swing = phase < self.swing_fraction
+        cyc, frac, c = self.cycle, self.swing_fraction, t / self.cycle
+        phase = ((c - self.offsets[0]) % 1.0, (c - self.offsets[1]) % 1.0,
+                 (c - self.offsets[2]) % 1.0, (c - self.offsets[3]) % 1.0)  # fmt: skip
         return GaitState(
-            swing=swing,
-            swing_time=phase * self.cycle,
-            stance_time=(phase - self.swing_fraction) * self.cycle,
-            phase=phase,
+            tuple([p < frac for p in phase]),
+            tuple([p * cyc for p in phase]),
+            tuple([(p - frac) * cyc for p in phase]),
+            phase,
         )

@@ -20,14 +20,15 @@ JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
 def hip_offsets(cfg: RobotConfig) -> np.ndarray:
     """(4, 3) hip positions in the trunk frame: the corners of the trunk (b, a of Table 1)."""
     b, a = cfg.trunk_length / 2, cfg.trunk_width / 2
-    return np.stack([EPS * b, SIDE * a, np.zeros(4)], axis=1)
+    return np.stack([np.array(EPS) * b, np.array(SIDE) * a, np.zeros(4)], axis=1)
 
 
 def nominal_joint_angles(cfg: RobotConfig) -> np.ndarray:
     """(4, 2) MuJoCo angles with every foot straight below its hip at hip_height (the balance pose)."""
-    theta_h = EPS * np.radians(cfg.balance_angle_deg)
-    q1, q2 = inverse(np.zeros(4), -cfg.hip_height * np.ones(4), cfg.thigh_length, cfg.shin_length, EPS, theta_h)
-    return np.stack([q1, q2], axis=1)
+    theta_h = np.radians(cfg.balance_angle_deg)
+    return np.array(
+        [inverse(0.0, -cfg.hip_height, cfg.thigh_length, cfg.shin_length, e, e * theta_h) for e in EPS]
+    )
 
 
 def foot_clearance(cfg: RobotConfig) -> float:
@@ -81,6 +82,9 @@ def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
             shin.add("geom", name=f"{leg}_foot", type="cylinder", pos=foot_pos, zaxis=[0, 1, 0],
                      size=[cfg.foot.radius, cfg.foot.half_width], mass=0.0, material="foot_mat", contype=1)
         shin.add("site", name=f"{leg}_foot", pos=foot_pos, size=[0.01])
+        # Net ground force on the foot, world axes, in one sensordata slice: [found, fx, fy, fz] (the
+        # force the foot exerts; the ground force on the robot is its negative).
+        root.sensor.add("contact", name=f"{leg}_contact", geom1=f"{leg}_foot", data="found force", reduce="netforce")
         for joint in ("hip", "knee"):
             root.actuator.add("motor", name=f"{leg}_{joint}", joint=f"{leg}_{joint}", ctrlrange=ctrl,
                               ctrllimited=True, gear=[1])

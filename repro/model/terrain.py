@@ -243,8 +243,21 @@ class TerrainSurface:
     start_height: float
 
     def height_at(self, x: float, y: float) -> float:
-        """Ground height under (x, y), identical to MuJoCo's hfield triangles (see module doc)."""
-        return float(self.heights_at(np.asarray(x, dtype=float), np.asarray(y, dtype=float)))
+        """Ground height under (x, y), identical to MuJoCo's hfield triangles (see module doc).
+
+        Scalar code (the control loop calls it every step); `heights_at` is the array version."""
+        h = self.heights
+        if h is None or abs(x) > 0.5 * self.size_x or abs(y) > 0.5 * self.size_y:
+            return self.plane_height
+        nrow, ncol = h.shape
+        fx = min(max((x + 0.5 * self.size_x) * (ncol - 1) / self.size_x, 0.0), ncol - 1.0)
+        fy = min(max((y + 0.5 * self.size_y) * (nrow - 1) / self.size_y, 0.0), nrow - 1.0)
+        c, r = min(int(fx), ncol - 2), min(int(fy), nrow - 2)
+        u, v = fx - c, fy - r
+        h00, h10, h01, h11 = float(h[r, c]), float(h[r, c + 1]), float(h[r + 1, c]), float(h[r + 1, c + 1])
+        if u >= v:
+            return h00 + u * (h10 - h00) + v * (h11 - h10)
+        return h00 + v * (h01 - h00) + u * (h11 - h01)
 
     def heights_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Vectorised ``height_at``."""

@@ -6,6 +6,7 @@ enough for the 200 Hz loop.
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 
 import mujoco
@@ -17,13 +18,26 @@ from repro.model.robot import JOINT_NAMES
 from repro.model.scene import ROBOT_PREFIX
 
 
-def quat_to_rpy(q: np.ndarray) -> tuple[float, float, float]:
+def quat_to_rpy(q) -> tuple[float, float, float]:
     """MuJoCo wxyz quaternion -> roll, pitch, yaw (R = Rz(yaw) Ry(pitch) Rx(roll); pitch > 0 nose down)."""
     w, x, y, z = q
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return float(roll), float(pitch), float(yaw)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quat_to_rpy_array(q: np.ndarray) -> np.ndarray:
+    """`quat_to_rpy` over rows of an (n, 4) array -> (n, 3)."""
+    w, x, y, z = q.T
+    return np.stack(
+        [
+            np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+            np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0)),
+            np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+        ],
+        axis=1,
+    )
 
 
 class QuadrupedPhysics(mjcf.Physics):
@@ -64,8 +78,9 @@ class QuadrupedPhysics(mjcf.Physics):
         return self.data.site_xpos[self.ids.foot_sites].copy()
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """(4,) contact flags and (4, 3) total world-frame ground force on each foot."""
-        return foot_contacts(self.model.ptr, self.data.ptr, self.ids)
+        """(4,) contact flags and (4, 3) ground force ON each foot, world axes (from the contact sensors)."""
+        found, force = contacts_from_sensors(self.data.sensordata[None, :], self.ids)
+        return found[0], force[0]
 
 
 class _Ids:
@@ -86,28 +101,21 @@ class _Ids:
         )
         self.trunk_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ROBOT_PREFIX + "trunk")
         self.trunk_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, ROBOT_PREFIX + "trunk")
-        # geom id -> leg index (or -1), for fast contact sorting
-        self.leg_of_geom = np.full(m.ngeom, -1, dtype=int)
-        self.leg_of_geom[self.foot_geoms] = np.arange(4)
         if (self.qpos < 0).any() or (self.foot_sites < 0).any() or (self.foot_geoms < 0).any():
             raise ValueError("model is missing a quadruped joint, foot site or foot geom")
 
+        self.contact_sensors = np.array(
+            [m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{ROBOT_PREFIX}{leg}_contact")]
+             for leg in LEG_NAMES]
+        )  # fmt: skip
 
-_FORCE = np.zeros(6)
 
+def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of sensordata (n, nsensordata) -> flags (n, 4) and ground forces on the feet (n, 4, 3).
 
-def foot_contacts(m: mujoco.MjModel, d: mujoco.MjData, ids: _Ids) -> tuple[np.ndarray, np.ndarray]:
-    flags = np.zeros(4, dtype=bool)
-    forces = np.zeros((4, 3))
-    leg_of = ids.leg_of_geom
-    for i in range(d.ncon):
-        c = d.contact[i]
-        g1, g2 = c.geom
-        leg, sign = (leg_of[g2], 1.0) if leg_of[g2] >= 0 else (leg_of[g1], -1.0)
-        if leg < 0:
-            continue
-        mujoco.mj_contactForce(m, d, i, _FORCE)
-        # The contact frame's rows are its axes (normal first); the force acts on geom2 along +normal.
-        forces[leg] += sign * (c.frame.reshape(3, 3).T @ _FORCE[:3])
-        flags[leg] = True
-    return flags, forces
+    A contact sensor with geom1 = foot reports the net force the foot exerts; the ground's force on
+    the robot is its negative."""
+    adr = ids.contact_sensors
+    found = sensordata[:, adr] > 0
+    force = -np.stack([sensordata[:, adr + k] for k in (1, 2, 3)], axis=-1)
+    return found, force

@@ -8,6 +8,8 @@ world positions of the foot sites. `force_*` is the total ground force on a foot
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -49,20 +51,77 @@ def leg_cols(name: str, suffix: str = "") -> list[str]:
     return [f"{name}_{leg}{suffix}" for leg in LEG_NAMES]
 
 
-class TimeseriesBuffer:
-    """A preallocated float array filled row by row in the loop, turned into a DataFrame at the end."""
+@dataclass
+class RawLog:
+    """What the loop records per control step: raw simulator arrays and the controller's outputs."""
 
-    def __init__(self, n_rows: int):
-        self.data = np.full((n_rows, len(COLUMNS)), np.nan)
-        self.n = 0
-        # Column blocks as slices, so the loop writes whole blocks at once.
-        self.s_trunk = slice(0, len(TRUNK))
-        j0 = len(TRUNK)
-        self.s_joints = slice(j0, j0 + len(JOINTS))
-        self.s_legs = slice(j0 + len(JOINTS), len(COLUMNS))
+    qpos: np.ndarray  # (n, nq) state at time t (before the step)
+    qvel: np.ndarray  # (n, nv)
+    sensordata: np.ndarray  # (n, nsensordata): foot contact sensors, from the last physics step
+    control: np.ndarray  # (n, 8 + 8 + 4 + 4 + 5): tau, planned foot, phase, swing, wrench
+    n: int = 0
 
-    def frame(self) -> pd.DataFrame:
-        df = pd.DataFrame(self.data[: self.n], columns=COLUMNS)
-        for col in leg_cols("swing") + leg_cols("contact"):
-            df[col] = df[col].astype(np.int8)
-        return df
+    @classmethod
+    def allocate(cls, n_rows: int, nq: int, nv: int, nsensor: int) -> "RawLog":
+        return cls(np.zeros((n_rows, nq)), np.zeros((n_rows, nv)), np.zeros((n_rows, nsensor)),
+                   np.zeros((n_rows, _CONTROL_WIDTH)))  # fmt: skip
+
+    def record(self, k: int, d, tau: list[float], cmd) -> None:
+        self.qpos[k] = d.qpos
+        self.qvel[k] = d.qvel
+        self.sensordata[k] = d.sensordata
+        g = cmd.gait
+        self.control[k] = tau + cmd.planned_foot + list(g.phase) + list(g.swing) + list(cmd.wrench)
+        self.n = k + 1
+
+
+_CONTROL_WIDTH = 8 + 8 + 4 + 4 + 5
+
+
+def build_timeseries(log: RawLog, physics, terrain, cfg) -> pd.DataFrame:
+    """Derive every column of the layout above from the raw log (vectorised, after the episode).
+
+    Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics.
+    """
+    import mujoco
+
+    from repro.model.robot import hip_offsets
+    from repro.sim.physics import contacts_from_sensors, quat_to_rpy_array
+
+    n = log.n
+    qpos, qvel, ctl = log.qpos[:n], log.qvel[:n], log.control[:n]
+    ids = physics.ids
+    m = physics.model.ptr
+    d = mujoco.MjData(m)
+    foot_w = np.empty((n, 4, 3))
+    rot = np.empty((n, 3, 3))
+    for k in range(n):
+        d.qpos[:] = qpos[k]
+        mujoco.mj_kinematics(m, d)
+        foot_w[k] = d.site_xpos[ids.foot_sites]
+        rot[k] = d.xmat[ids.trunk_body].reshape(3, 3)
+    trunk = qpos[:, 0:3]
+    foot_h = np.einsum("nli,nij->nlj", foot_w - trunk[:, None, :], rot) - hip_offsets(cfg.robot)[None]
+    rpy = quat_to_rpy_array(qpos[:, 3:7])
+    cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
+    v = qvel[:, 0:3]
+    v_heading = np.stack([cy * v[:, 0] + sy * v[:, 1], -sy * v[:, 0] + cy * v[:, 1], v[:, 2]], axis=1)
+    found, force = contacts_from_sensors(log.sensordata[:n], ids)
+    t = np.arange(n) * cfg.physics.substeps * cfg.physics.timestep
+    ground = terrain.heights_at(trunk[:, 0], trunk[:, 1])
+    tau, plan, phase, swing, wrench = (ctl[:, 0:8], ctl[:, 8:16], ctl[:, 16:20], ctl[:, 20:24], ctl[:, 24:29])
+
+    trunk_block = np.column_stack(
+        [t, trunk, qpos[:, 3:7], rpy, v, v_heading, qvel[:, 3:6], np.full(n, cfg.target_speed), trunk[:, 2] - ground,
+         wrench]
+    )  # fmt: skip
+    joints = np.stack([qpos[:, ids.qpos], qvel[:, ids.dof], tau], axis=2).reshape(n, -1)
+    legs = np.concatenate(
+        [phase[:, :, None], swing[:, :, None], found[:, :, None], force, plan.reshape(n, 4, 2),
+         foot_h[:, :, [0, 2]], foot_w],
+        axis=2,
+    ).reshape(n, -1)  # fmt: skip
+    df = pd.DataFrame(np.column_stack([trunk_block, joints, legs]), columns=COLUMNS)
+    for col in leg_cols("swing") + leg_cols("contact"):
+        df[col] = df[col].astype(np.int8)
+    return df
