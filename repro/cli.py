@@ -130,6 +130,60 @@ def assumptions(as_json: Annotated[bool, typer.Option("--json")] = False) -> Non
 # --- commands of the recording, report and benchmark modules (each imports its module lazily) ---
 
 
+@app.command()
+def view(
+    target: Annotated[str, typer.Argument(help="run folder, <experiment>/<run_id>, run_id prefix, or experiment (all its runs)")],
+    runs_dir: Annotated[Path, typer.Option("--runs", help="run store folder (the --out of repro run)")] = DEFAULT_RUNS,
+    web: Annotated[bool, typer.Option("--web", help="serve the web viewer on 127.0.0.1 instead of the native viewer")] = False,
+) -> None:
+    """Open the Rerun viewer on the recording of a run, or on all runs of an experiment together."""
+    from repro.config.files import ConfigError
+    from repro.record.view import view_target
+
+    try:
+        view_target(target, runs_dir, web)
+    except ConfigError as exc:
+        _fail(str(exc))
+
+
+@app.command()
+def report(
+    runs_dir: Annotated[Path, typer.Option("--runs", help="run store folder (the --out of repro run)")] = DEFAULT_RUNS,
+    out_dir: Annotated[Path, typer.Option("--out", help="report folder: REPORT.md, figures/, tables/")] = Path("reports"),
+) -> None:
+    """Build the report (figures, tables, claims) from stored runs; simulates nothing."""
+    from repro.report.build import build_report
+    from repro.report.claims import ClaimError
+
+    if not runs_dir.is_dir():
+        _fail(f"{runs_dir}: no such run store (make runs with `repro run paper --out {runs_dir}`)")
+    try:
+        result = build_report(runs_dir, out_dir)
+    except ClaimError as exc:
+        _fail(str(exc))
+    out.print(f"wrote {result.report} ({len(result.figures)} figures, {len(result.written)} files in {out_dir})",
+              highlight=False)
+    for c in result.claims:
+        out.print(f"  {c.id}: {c.verdict}", highlight=False)
+    for m in result.missing:
+        err.print(f"[yellow]missing:[/yellow] {m.line()}", highlight=False, soft_wrap=True)
+
+
+@app.command()
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="tiny sizes: checks that it works, measures little")] = False,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="also write the figures to this file")] = None,
+) -> None:
+    """Speed and scale: mj_step rate, loop overhead, recording cost, timestep study, workers, memory."""
+    from repro.bench import run_bench
+    from repro.bench_table import print_bench
+
+    results = run_bench(quick=quick)
+    print_bench(results, out)
+    if json_out is not None:
+        json_out.write_text(json.dumps(results, indent=2))
+
+
 def main() -> None:  # pragma: no cover
     app()
 

@@ -77,8 +77,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None) 
     substeps = cfg.physics.substeps
     dt_ctrl = substeps * cfg.physics.timestep
     n_steps = int(round(cfg.duration / dt_ctrl))
-    log = RawLog.allocate(n_steps, m.nq, m.nv, m.nsensordata)
-    lim = cfg.robot.torque_limit
+    log = RawLog()
     max_roll, max_pitch = math.radians(cfg.fall.max_roll_deg), math.radians(cfg.fall.max_pitch_deg)
     min_height = cfg.fall.min_height
     noise = cfg.noise
@@ -103,9 +102,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None) 
         if noisy:
             obs = _noisy(obs, noise, rng)
         cmd = controller(obs)
-        tau = [min(lim, max(-lim, u)) for u in cmd.tau]
-        d.ctrl[:] = tau
-        log.record(k, d, tau, cmd)
+        d.ctrl[:] = cmd.tau  # MuJoCo clamps to the torque limit (ctrlrange)
+        log.record(qp, qv, d.sensordata.tolist(), cmd)
 
         ground = terrain.plane_height if flat else terrain.height_at(qp[0], qp[1])
         if abs(roll) > max_roll or abs(pitch) > max_pitch or qp[2] - ground < min_height:

@@ -8,8 +8,6 @@ world positions of the foot sites. `force_*` is the total ground force on a foot
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
@@ -51,31 +49,30 @@ def leg_cols(name: str, suffix: str = "") -> list[str]:
     return [f"{name}_{leg}{suffix}" for leg in LEG_NAMES]
 
 
-@dataclass
 class RawLog:
-    """What the loop records per control step: raw simulator arrays and the controller's outputs."""
+    """What the loop records per control step: raw simulator values and the controller's outputs.
 
-    qpos: np.ndarray  # (n, nq) state at time t (before the step)
-    qvel: np.ndarray  # (n, nv)
-    sensordata: np.ndarray  # (n, nsensordata): foot contact sensors, from the last physics step
-    control: np.ndarray  # (n, 8 + 8 + 4 + 4 + 5): tau, planned foot, phase, swing, wrench
-    n: int = 0
+    Rows are appended as the Python lists the loop already has (cheaper than writing numpy rows one
+    by one) and become arrays once, after the episode."""
 
-    @classmethod
-    def allocate(cls, n_rows: int, nq: int, nv: int, nsensor: int) -> "RawLog":
-        return cls(np.zeros((n_rows, nq)), np.zeros((n_rows, nv)), np.zeros((n_rows, nsensor)),
-                   np.zeros((n_rows, _CONTROL_WIDTH)))  # fmt: skip
+    def __init__(self) -> None:
+        self.qpos: list[list[float]] = []  # state at time t (before the step)
+        self.qvel: list[list[float]] = []
+        self.sensordata: list[list[float]] = []  # foot contact sensors, from the last physics step
+        self.control: list[list[float]] = []  # tau (before the actuator limit), planned foot, phase, swing, wrench
 
-    def record(self, k: int, d, tau: list[float], cmd) -> None:
-        self.qpos[k] = d.qpos
-        self.qvel[k] = d.qvel
-        self.sensordata[k] = d.sensordata
+    def record(self, qpos: list[float], qvel: list[float], sensordata: list[float], cmd) -> None:
+        self.qpos.append(qpos)
+        self.qvel.append(qvel)
+        self.sensordata.append(sensordata)
         g = cmd.gait
-        self.control[k] = tau + cmd.planned_foot + list(g.phase) + list(g.swing) + list(cmd.wrench)
-        self.n = k + 1
+        self.control.append([*cmd.tau, *cmd.planned_foot, *g.phase, *g.swing, *cmd.wrench])
 
+    def __len__(self) -> int:
+        return len(self.qpos)
 
-_CONTROL_WIDTH = 8 + 8 + 4 + 4 + 5
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return tuple(np.array(x, dtype=float) for x in (self.qpos, self.qvel, self.sensordata, self.control))
 
 
 def build_timeseries(log: RawLog, physics, terrain, cfg) -> pd.DataFrame:
@@ -88,8 +85,8 @@ def build_timeseries(log: RawLog, physics, terrain, cfg) -> pd.DataFrame:
     from repro.model.robot import hip_offsets
     from repro.sim.physics import contacts_from_sensors, quat_to_rpy_array
 
-    n = log.n
-    qpos, qvel, ctl = log.qpos[:n], log.qvel[:n], log.control[:n]
+    n = len(log)
+    qpos, qvel, sensordata, ctl = log.arrays()
     ids = physics.ids
     m = physics.model.ptr
     d = mujoco.MjData(m)
@@ -106,10 +103,12 @@ def build_timeseries(log: RawLog, physics, terrain, cfg) -> pd.DataFrame:
     cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
     v = qvel[:, 0:3]
     v_heading = np.stack([cy * v[:, 0] + sy * v[:, 1], -sy * v[:, 0] + cy * v[:, 1], v[:, 2]], axis=1)
-    found, force = contacts_from_sensors(log.sensordata[:n], ids)
+    found, force = contacts_from_sensors(sensordata, ids)
     t = np.arange(n) * cfg.physics.substeps * cfg.physics.timestep
     ground = terrain.heights_at(trunk[:, 0], trunk[:, 1])
     tau, plan, phase, swing, wrench = (ctl[:, 0:8], ctl[:, 8:16], ctl[:, 16:20], ctl[:, 20:24], ctl[:, 24:29])
+    lim = cfg.robot.torque_limit
+    tau = np.clip(tau, -lim, lim)  # what the motors applied (MuJoCo clamps ctrl to ctrlrange)
 
     trunk_block = np.column_stack(
         [t, trunk, qpos[:, 3:7], rpy, v, v_heading, qvel[:, 3:6], np.full(n, cfg.target_speed), trunk[:, 2] - ground,

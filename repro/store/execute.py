@@ -63,7 +63,9 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         if record:
             from repro.record.recording import write_recording
 
+            store.root.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(suffix=".rrd", dir=store.root)
+            os.fchmod(fd, 0o644)
             os.close(fd)
             write_recording(result, summary, Path(tmp))
             extra[RECORDING_FILE] = Path(tmp)

@@ -145,6 +145,21 @@ class RunStore:
         os.replace(tmp, final)
         return final
 
+    def write_files(self, experiment: str, rid: str, files: dict[str, bytes]) -> Path:
+        """Place a run made elsewhere (a Ray worker): same temporary-folder-then-rename as write_run."""
+        final = self.run_dir(experiment, rid)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        for name, data in sorted(files.items(), key=lambda kv: kv[0] == SUMMARY_FILE):  # summary last
+            (tmp / name).write_bytes(data)
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        return final
+
     def clean_temporaries(self, experiment: str) -> int:
         """Remove folders left by interrupted runs (never complete runs)."""
         folder = self.root / experiment

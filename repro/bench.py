@@ -1,0 +1,165 @@
+"""`repro bench`: the speed and scale measurements of the project, as ratios measured in one run.
+
+Benchmarks, not tests: nothing here asserts a speed. `quick=True` shrinks every measurement so CI
+can check that the command works.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from repro.config.schema import RunConfig
+from repro.sim.episode import initial_state, make_physics, run_episode
+from repro.sim.metrics import episode_metrics
+
+CONVERGENCE_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "stance_slip_mps")
+CONVERGENCE_TOL = 0.05
+TIMESTEPS_MS = (5.0, 2.5, 1.25, 1.0, 0.5)  # each divides the 5 ms control period, and so does its half
+
+
+def bare_physics(cfg: RunConfig, steps: int) -> float:
+    """mj_step calls per second with no controller (the robot collapses, contacts included)."""
+    physics, terrain = make_physics(cfg)
+    initial_state(physics, cfg, terrain, np.random.default_rng(0))
+    m, d = physics.model.ptr, physics.data.ptr
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    return steps / (time.perf_counter() - t0)
+
+
+def loop_overhead(cfg: RunConfig) -> dict[str, float]:
+    """One episode, timed in-loop: loop wall time / time inside mj_step (same contacts on both sides)."""
+    r = run_episode(cfg)
+    n_ctrl = len(r.timeseries)
+    return {
+        "terrain": cfg.terrain.kind,
+        "status": r.status,
+        "sim_time_s": n_ctrl / cfg.physics.control_hz,
+        "loop_s": r.loop_time_s,
+        "mj_step_s": r.physics_time_s,
+        "episode_wall_s": r.wall_time_s,
+        "overhead_ratio": r.loop_time_s / r.physics_time_s,
+        "physics_steps_per_s": n_ctrl * cfg.physics.substeps / r.physics_time_s,
+        "control_steps_per_s": n_ctrl / r.loop_time_s,
+        "real_time_factor": n_ctrl / cfg.physics.control_hz / r.wall_time_s,
+    }
+
+
+def recording_overhead(cfg: RunConfig) -> dict[str, float]:
+    from repro.record.recording import write_recording
+    from repro.store.execute import build_summary
+
+    r = run_episode(cfg)
+    summary = build_summary("bench", cfg, r, {})
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.rrd"
+        t0 = time.perf_counter()
+        write_recording(r, summary, path)
+        rec = time.perf_counter() - t0
+        size = path.stat().st_size
+    return {"episode_wall_s": r.wall_time_s, "recording_s": rec, "overhead_pct": 100 * rec / r.wall_time_s,
+            "file_mb": size / 1e6}  # fmt: skip
+
+
+def timestep_study(duration: float, timesteps_ms: tuple[float, ...] = TIMESTEPS_MS) -> list[dict[str, Any]]:
+    """Key metrics at dt and dt/2, flat and uneven; the chosen dt is the largest that agrees within 5 %."""
+    rows = []
+    for terrain in ("flat", "uneven"):
+        cache: dict[float, dict] = {}
+
+        def metrics(dt_ms: float) -> dict:
+            if dt_ms not in cache:
+                cfg = RunConfig.model_validate(
+                    {"terrain": terrain, "duration": duration, "physics": {"timestep": dt_ms / 1000}}
+                )
+                r = run_episode(cfg)
+                cache[dt_ms] = episode_metrics(r.timeseries, cfg.stats_start) | {"fell": r.status == "fell"}
+            return cache[dt_ms]
+
+        for dt in timesteps_ms:
+            a, b = metrics(dt), metrics(dt / 2)
+            diffs = {k: _rel(a[k], b[k]) for k in CONVERGENCE_METRICS}
+            rows.append({
+                "terrain": terrain, "dt_ms": dt, "fell_dt": a["fell"], "fell_half": b["fell"],
+                **{f"d_{k}": v for k, v in diffs.items()},
+                "converged": a["fell"] == b["fell"] and all(v <= CONVERGENCE_TOL for v in diffs.values()),
+            })  # fmt: skip
+    return rows
+
+
+def _rel(a: float | None, b: float | None) -> float:
+    if a is None or b is None:
+        return float("inf")
+    return abs(a - b) / max(abs(b), 1e-9)
+
+
+def chosen_timestep(rows: list[dict[str, Any]]) -> float | None:
+    """Largest dt converged on every terrain."""
+    ok = [dt for dt in {r["dt_ms"] for r in rows} if all(r["converged"] for r in rows if r["dt_ms"] == dt)]
+    return max(ok) if ok else None
+
+
+def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float) -> dict[str, float]:
+    """A fresh driver process runs an n-run sweep; returns its wall time and peak RSS."""
+    with tempfile.TemporaryDirectory() as tmp:
+        exp = Path(tmp) / "bench.yaml"
+        exp.write_text(
+            f"name: bench\nbase:\n  duration: {duration}\n  stats_start: {duration / 2}\n"
+            f"sweep:\n  seed: {list(range(n_runs))}\n"
+        )
+        code = (
+            "import json, resource, sys, time\n"
+            "from pathlib import Path\n"
+            "from rich.console import Console\n"
+            "from repro.api import run_experiment\n"
+            "t0 = time.perf_counter()\n"
+            f"run_experiment({str(exp)!r}, Path({str(Path(tmp) / 'runs')!r}), {jobs}, record=False,"
+            " console=Console(file=open('/dev/null', 'w')))\n"
+            "print(json.dumps({'wall_s': time.perf_counter() - t0,"
+            " 'peak_rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def scaling(n_runs: int, duration: float) -> dict[str, float]:
+    one = _sweep_in_subprocess(n_runs, 1, duration)
+    two = _sweep_in_subprocess(n_runs, 2, duration)
+    return {"runs": n_runs, "wall_1_s": one["wall_s"], "wall_2_s": two["wall_s"], "speedup": one["wall_s"] / two["wall_s"]}
+
+
+def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:
+    a = _sweep_in_subprocess(small, 2, duration)
+    b = _sweep_in_subprocess(large, 2, duration)
+    return {"runs_small": small, "rss_small_mb": a["peak_rss_mb"], "runs_large": large,
+            "rss_large_mb": b["peak_rss_mb"], "growth_pct": 100 * (b["peak_rss_mb"] / a["peak_rss_mb"] - 1)}  # fmt: skip
+
+
+def run_bench(quick: bool = False) -> dict[str, Any]:
+    duration = 2.0 if quick else 20.0
+    flat = RunConfig.model_validate({"duration": duration})
+    uneven = RunConfig.model_validate({"duration": duration, "terrain": "uneven"})
+    out: dict[str, Any] = {
+        "machine": {"cpus": os.cpu_count(), "platform": sys.platform, "python": sys.version.split()[0],
+                    "mujoco": mujoco.__version__},  # fmt: skip
+        "bare_mj_step_per_s": {"flat": bare_physics(flat, 2000 if quick else 20000),
+                               "uneven": bare_physics(uneven, 2000 if quick else 20000)},  # fmt: skip
+        "loop": [loop_overhead(flat), loop_overhead(uneven)],
+        "recording": recording_overhead(flat),
+        "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
+        "scaling": scaling(4 if quick else 16, 0.5 if quick else 4.0),
+        "driver_memory": driver_memory(2 if quick else 10, 4 if quick else 200, 0.2),
+    }
+    out["chosen_timestep_ms"] = chosen_timestep(out["timestep_study"])
+    return out

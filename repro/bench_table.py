@@ -1,0 +1,45 @@
+"""How `repro bench` prints its figures (one rich table per measurement)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+
+def _f(x: Any, digits: int = 3) -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return f"{x:.{digits}g}" if abs(x) < 1e5 else f"{x:,.0f}"
+    return str(x)
+
+
+def print_bench(r: dict[str, Any], console: Console) -> None:
+    m = r["machine"]
+    console.print(f"machine: {m['cpus']} cpus, {m['platform']}, python {m['python']}, mujoco {m['mujoco']}")
+    t = Table("terrain", "bare mj_step/s", "in-loop mj_step/s", "control steps/s", "real-time x",
+              "loop / mj_step", title="control loop (one episode each; ratio measured in that episode)")  # fmt: skip
+    for row in r["loop"]:
+        t.add_row(row["terrain"], _f(r["bare_mj_step_per_s"][row["terrain"]]), _f(row["physics_steps_per_s"]),
+                  _f(row["control_steps_per_s"]), _f(row["real_time_factor"]), _f(row["overhead_ratio"]))  # fmt: skip
+    console.print(t)
+    rec = r["recording"]
+    console.print(f"recording: {rec['recording_s']:.3f} s on a {rec['episode_wall_s']:.3f} s episode "
+                  f"(+{rec['overhead_pct']:.1f} %), {rec['file_mb']:.1f} MB")  # fmt: skip
+    t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δslip", "converged",
+              title="timestep study: metrics at dt vs dt/2 (relative differences)")  # fmt: skip
+    for row in r["timestep_study"]:
+        t.add_row(row["terrain"], _f(row["dt_ms"]), f"{_f(row['fell_dt'])}/{_f(row['fell_half'])}",
+                  *(f"{100 * row['d_' + k]:.1f} %" for k in ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg",
+                                                           "stance_slip_mps")),
+                  _f(row["converged"]))  # fmt: skip
+    console.print(t)
+    console.print(f"chosen timestep (largest converged on both terrains): {r['chosen_timestep_ms']} ms")
+    s = r["scaling"]
+    console.print(f"workers: {s['runs']} runs, 1 worker {s['wall_1_s']:.2f} s, 2 workers {s['wall_2_s']:.2f} s "
+                  f"-> {s['speedup']:.2f}x")  # fmt: skip
+    d = r["driver_memory"]
+    console.print(f"driver peak RSS: {d['runs_small']} runs {d['rss_small_mb']:.0f} MB, {d['runs_large']} runs "
+                  f"{d['rss_large_mb']:.0f} MB ({d['growth_pct']:+.1f} %)")  # fmt: skip

@@ -1,0 +1,168 @@
+"""Tables (Markdown for REPORT.md, CSV for analysis): metric means with 95 % bootstrap CIs over seeds."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from repro.report.claims import ClaimResult, claims_frame
+from repro.report.data import CONTROLLERS, RunsData
+from repro.report.stats import Estimate, bootstrap_ci, metric_values
+
+# metric, label with unit, decimals
+METRICS: tuple[tuple[str, str, int], ...] = (
+    ("mean_forward_speed_mps", "forward speed [m/s]", 3),
+    ("roll_rms_deg", "roll RMS [deg]", 2),
+    ("pitch_rms_deg", "pitch RMS [deg]", 2),
+    ("roll_max_abs_deg", "roll max abs [deg]", 2),
+    ("pitch_max_abs_deg", "pitch max abs [deg]", 2),
+    ("yaw_drift_deg", "yaw drift [deg]", 2),
+    ("stance_slip_mps", "stance slip [m/s]", 3),
+    ("peak_touchdown_force_n", "peak touchdown force [N]", 0),
+    ("swing_tracking_rms_m", "swing tracking RMS [m]", 4),
+    ("max_abs_torque_nm", "max abs torque [N m]", 0),
+    ("fell", "fall rate [-]", 2),
+)
+SWEEP_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "stance_slip_mps", "fell")
+CSV_FLOAT = "%.6g"
+
+
+def write_table(df: pd.DataFrame, md: str, folder: Path, name: str) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    csv, mdp = folder / f"{name}.csv", folder / f"{name}.md"
+    df.to_csv(csv, index=False, float_format=CSV_FLOAT, lineterminator="\n")
+    mdp.write_text(md, encoding="utf-8")
+    return [csv, mdp]
+
+
+def _md(header: list[str], rows: list[list[str]], align: list[str] | None = None) -> str:
+    align = align or ["l"] + ["r"] * (len(header) - 1)
+    sep = ["---:" if a == "r" else ":---" for a in align]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(e: Estimate, digits: int) -> str:
+    return e.fmt(digits)
+
+
+def _falls(g: pd.DataFrame) -> str:
+    return f"{int(g.fell.astype(bool).sum())}/{len(g)}" if len(g) else "–"
+
+
+def _terrain_groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """flat, then uneven per height, each labelled."""
+    out = []
+    if "terrain_kind" not in df.columns:
+        return out
+    flat = df[df.terrain_kind == "flat"]
+    if len(flat):
+        out.append(("flat", flat))
+    uneven = df[df.terrain_kind == "uneven"]
+    for h in sorted(uneven.terrain_height.dropna().unique()):
+        out.append((f"uneven {h:.2f} m", uneven[(uneven.terrain_height - h).abs() < 1e-9]))
+    return out
+
+
+def comparison_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
+    """controller-comparison: per terrain a block of metrics x controllers."""
+    df = data.summary("controller-comparison")
+    if len(df) == 0:
+        return None
+    rows, md = [], []
+    for terrain, g_t in _terrain_groups(df):
+        ctrls = [c for c in CONTROLLERS if (g_t.controller == c).any()]
+        body = []
+        for metric, label, digits in METRICS:
+            cells = [label]
+            for c in ctrls:
+                g = g_t[g_t.controller == c]
+                e = bootstrap_ci(metric_values(g, metric))
+                rows.append({"terrain": terrain, "controller": c, "metric": metric, "mean": e.mean, "ci_lo": e.lo,
+                             "ci_hi": e.hi, "n": e.n})
+                cells.append(_fmt(e, digits))
+            body.append(cells)
+        body.append(["falls / runs"] + [_falls(g_t[g_t.controller == c]) for c in ctrls])
+        md.append(f"**{terrain}** (mean [95 % CI] over seeds)\n\n" + _md(["metric"] + [CONTROLLERS[c] for c in ctrls], body))
+    return pd.DataFrame(rows), "\n".join(md)
+
+
+def sweep_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
+    """terrain-sweep: per metric a block of heights x controllers."""
+    df = data.summary("terrain-sweep")
+    if len(df) == 0:
+        return None
+    heights = sorted(df.terrain_height.dropna().unique())
+    ctrls = [c for c in CONTROLLERS if (df.controller == c).any()]
+    labels = {m: (lab, d) for m, lab, d in METRICS}
+    rows, md = [], []
+    for metric in SWEEP_METRICS:
+        lab, digits = labels[metric]
+        body = []
+        for h in heights:
+            cells = [f"{h:.2f}"]
+            for c in ctrls:
+                g = df[(df.controller == c) & ((df.terrain_height - h).abs() < 1e-9)]
+                e = bootstrap_ci(metric_values(g, metric))
+                rows.append({"terrain_height_m": h, "controller": c, "metric": metric, "mean": e.mean,
+                             "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n})
+                cells.append(_fmt(e, digits) + (f" ({_falls(g)})" if metric == "fell" else ""))
+            body.append(cells)
+        md.append(f"**{lab}**\n\n" + _md(["terrain z [m]"] + [CONTROLLERS[c] for c in ctrls], body))
+    return pd.DataFrame(rows), "\n".join(md)
+
+
+STOP_TIME_METRICS = ("peak_touchdown_force_n", "mean_forward_speed_mps", "swing_tracking_rms_m", "stance_slip_mps", "fell")
+
+
+def stop_time_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
+    """stop-time: rows mu, columns metrics (proposed controller, flat ground)."""
+    df = data.summary("stop-time")
+    col = "axis_swing.mu"
+    if len(df) == 0 or col not in df.columns:
+        return None
+    labels = {m: (lab, d) for m, lab, d in METRICS}
+    rows, body = [], []
+    for mu in sorted(pd.to_numeric(df[col]).unique()):
+        g = df[(pd.to_numeric(df[col]) - mu).abs() < 1e-12]
+        cells = [f"{mu:g}", f"{len(g)}"]
+        for m in STOP_TIME_METRICS:
+            e = bootstrap_ci(metric_values(g, m))
+            rows.append({"mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n})
+            cells.append(_fmt(e, labels[m][1]))
+        body.append(cells)
+    md = _md(["μ", "runs"] + [labels[m][0] for m in STOP_TIME_METRICS], body)
+    return pd.DataFrame(rows), md
+
+
+def _num(x: float, digits: int = 3) -> str:
+    if x is None or not math.isfinite(x):
+        return "–"
+    return f"{x:.{digits}g}"
+
+
+def claims_table(results: list[ClaimResult]) -> tuple[pd.DataFrame, str]:
+    body = []
+    for r in results:
+        for i, ch in enumerate(r.checks):
+            if ch.verdict == "no data":
+                numbers = "–"
+            elif ch.kind == "similar" and ch.diff is not None:
+                numbers = f"a − b = {ch.diff.fmt(3)}, tolerance ±{_num(ch.tolerance)}"
+            elif ch.b is not None:
+                numbers = f"a = {ch.a.fmt(3)}; b = {ch.b.fmt(3)}"
+            else:
+                numbers = f"a = {ch.a.fmt(3)}; {ch.kind.replace('_', ' ')} {ch.b_label}"
+            what = f"`{ch.experiment}`, {ch.where_label}: `{ch.metric}` {ch.kind.replace('_', ' ')}, a = {ch.a_label}" + (
+                f"; b = {ch.b_label}" if ch.b is not None or ch.kind in ("greater", "less", "similar") else "")
+            body.append([
+                f"**{r.id}**" if i == 0 else "", f"**{r.verdict}**" if i == 0 else "",
+                (f"{r.source}: “{r.quote}”" + (f" ({r.note})" if r.note else "")) if i == 0 else "",
+                what, numbers, f"{ch.verdict}; {ch.detail}",
+            ])  # fmt: skip
+    md = _md(["claim", "verdict", "paper", "check", "measured (mean [95 % CI])", "check verdict"], body,
+             ["l"] * 6)
+    return claims_frame(results), md

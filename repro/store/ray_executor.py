@@ -1,0 +1,89 @@
+"""Runs as Ray tasks, for sweeps that outgrow one machine (`repro run NAME --executor ray`).
+
+Workers simulate and return the run folder's contents; the driver writes the store (so the store may
+live on the driver's disk only) and the progress bar. `ray` is imported here and only here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Iterator
+
+from repro.config.experiment import PlannedRun
+from repro.store.runstore import RunStore
+
+_ray_task = None  # the remote function, created once ray is imported
+
+
+class RayUnavailable(ImportError):
+    pass
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise RayUnavailable("the ray executor needs the optional extra: pip install 'repro[ray]'") from None
+    return ray
+
+
+def simulate_to_payload(experiment: str, cfg_json: dict[str, Any], axes: dict[str, Any], record: bool) -> dict:
+    """On a worker: simulate into a private temporary store, return every file's bytes."""
+    import tempfile
+
+    from repro.store.execute import execute_run
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = execute_run(experiment, cfg_json, tmp, axes, record)
+        files: dict[str, bytes] = {}
+        run_dir = Path(tmp) / experiment / summary["run_id"]
+        if summary.get("status") != "error" and run_dir.is_dir():
+            files = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()}
+    return {"summary": summary, "files": files}
+
+
+def _check_reachable(address: str, timeout_s: float = 3.0) -> None:
+    """Fail in seconds, with one line, where ray.init would retry for minutes."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise ConnectionError(f"--address {address!r}: expected auto or HOST:PORT")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ConnectionError(f"cannot reach Ray cluster at {address}: {exc.strerror or exc}") from None
+
+
+def ray_executor(
+    jobs: int, runs: list[PlannedRun], store: RunStore, record: bool, address: str | None
+) -> Iterator[dict]:
+    """Connect (or start a local instance) now, so a bad address fails before any progress is shown."""
+    ray = _import_ray()
+    global _ray_task
+    if not ray.is_initialized():
+        if address and address != "auto":
+            _check_reachable(address)
+        try:
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=jobs, log_to_driver=False, include_dashboard=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            where = address or "a local Ray instance"
+            raise ConnectionError(f"cannot reach Ray cluster at {where}: {str(exc).splitlines()[0]}") from None
+    if _ray_task is None:
+        _ray_task = ray.remote(simulate_to_payload)
+    refs = [_ray_task.remote(r.experiment, r.config.model_dump(mode="json"), r.axes, record) for r in runs]
+    return _collect(ray, refs, store)
+
+
+def _collect(ray, refs: list, store: RunStore) -> Iterator[dict]:
+    while refs:
+        done, refs = ray.wait(refs, num_returns=1)
+        payload = ray.get(done[0])
+        summary = payload["summary"]
+        if payload["files"]:
+            store.write_files(summary["experiment"], summary["run_id"], payload["files"])
+        yield summary

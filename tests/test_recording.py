@@ -1,0 +1,161 @@
+"""The Rerun recording of a run: read back with Rerun's own reader and checked against timeseries.parquet."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import rerun as rr
+from typer.testing import CliRunner
+
+from repro.cli import app
+from repro.config.files import ConfigError
+from repro.config.schema import RunConfig
+from repro.control.gait import LEG_NAMES
+from repro.record import recording as rec
+from repro.record.view import resolve_recordings, viewer_command
+from repro.store.execute import execute_run
+from repro.store.runstore import RECORDING_FILE, TIMESERIES_FILE
+
+EXPERIMENT = "rec-test"
+CFG = RunConfig(duration=1.0, stats_start=0.5)
+
+
+def _run(root: Path, record: bool = True) -> Path:
+    summary = execute_run(EXPERIMENT, CFG.model_dump(mode="json"), str(root), {}, record)
+    assert summary["status"] == "ok", summary.get("traceback") or summary
+    return root / EXPERIMENT / summary["run_id"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    rr.set_strict_mode(True)  # logging mistakes raise instead of warning
+    return _run(tmp_path_factory.mktemp("store"))
+
+
+@pytest.fixture(scope="module")
+def store(run_dir: Path):
+    return rr.chunk.RrdReader(run_dir / RECORDING_FILE).store()
+
+
+@pytest.fixture(scope="module")
+def ts(run_dir: Path) -> pd.DataFrame:
+    return pd.read_parquet(run_dir / TIMESERIES_FILE)
+
+
+def _column(store, entity: str, component: str) -> tuple[np.ndarray, list]:
+    """All temporal rows of one component of one entity, sorted by sim_time (ns, values)."""
+    times, values = [], []
+    for chunk in store.stream().filter(content=entity, is_static=False, components=component).to_chunks():
+        batch = chunk.to_record_batch()
+        times.append(batch.column(rec.TIMELINE).cast("int64").to_numpy())
+        values.extend(batch.column(component).to_pylist())
+    t = np.concatenate(times)
+    order = np.argsort(t, kind="stable")
+    return t[order], [values[i] for i in order]
+
+
+def test_expected_entities_exist(store) -> None:
+    summary = store.summary()
+    geoms = ["trunk"] + [f"{leg}_{part}" for leg in LEG_NAMES for part in ("thigh", "shin", "foot")]
+    expected = (
+        [f"/{rec.ROBOT}/{g}" for g in geoms]
+        + [f"/{rec.TERRAIN}/ground", f"/{rec.FEET_PLANNED}", f"/{rec.FEET_MEASURED}", f"/{rec.FEET_PLANNED_PATH}"]
+        + [f"/{rec.FEET_MEASURED_PATH}", f"/{rec.CONTACT_FORCES}", f"/{rec.VMC_FORCE}", f"/{rec.VMC_TORQUE}"]
+        + [f"/{rec.plot_path(c)}" for c in rec.PLOT_COLUMNS + list(rec.DEG_COLUMNS)]
+        + ["/__properties/config", "/__properties/summary", "/__properties/provenance"]
+    )
+    missing = [p for p in expected if f"{p} rows=" not in summary]
+    assert not missing
+
+
+def test_plots_equal_timeseries(store, ts: pd.DataFrame) -> None:
+    t_ns = np.round(ts.t_s.to_numpy() * 1e9).astype(np.int64)
+    for col in rec.PLOT_COLUMNS:
+        times, values = _column(store, f"/{rec.plot_path(col)}", "Scalars:scalars")
+        assert np.array_equal(times, t_ns), col  # one row per control step, at t_s
+        np.testing.assert_array_equal(np.array(values, dtype=float)[:, 0], ts[col].to_numpy(dtype=float), err_msg=col)
+    _, roll_deg = _column(store, f"/{rec.plot_path('roll_deg')}", "Scalars:scalars")
+    np.testing.assert_allclose(np.array(roll_deg)[:, 0], np.degrees(ts.roll_rad))
+
+
+def test_geom_poses_replay_the_recorded_state(store, ts: pd.DataFrame) -> None:
+    # Trunk: translation and orientation (xyzw) are the recorded free joint.
+    times, trans = _column(store, f"/{rec.ROBOT}/trunk", "Transform3D:translation")
+    assert len(times) == len(ts)
+    np.testing.assert_allclose(np.array(trans)[:, 0], ts[["trunk_x_m", "trunk_y_m", "trunk_z_m"]], atol=1e-6)
+    _, quat = _column(store, f"/{rec.ROBOT}/trunk", "Transform3D:quaternion")
+    q = np.array(quat)[:, 0]
+    q_ts = ts[["trunk_qx", "trunk_qy", "trunk_qz", "trunk_qw"]].to_numpy()
+    np.testing.assert_allclose(np.abs(np.sum(q * q_ts, axis=1)), 1.0, atol=1e-5)
+    # Feet: the replayed foot geoms sit on the foot sites the episode measured (same point of the shin).
+    for leg in LEG_NAMES:
+        _, foot = _column(store, f"/{rec.ROBOT}/{leg}_foot", "Transform3D:translation")
+        footw = ts[[f"footw_{leg}_x_m", f"footw_{leg}_y_m", f"footw_{leg}_z_m"]].to_numpy()
+        np.testing.assert_allclose(np.array(foot)[:, 0], footw, atol=1e-5, err_msg=leg)
+
+
+def test_feet_and_forces_per_step(store, ts: pd.DataFrame) -> None:
+    _, measured = _column(store, f"/{rec.FEET_MEASURED}", "Points3D:positions")
+    assert len(measured) == len(ts)
+    lf = np.array([row[0] for row in measured])
+    np.testing.assert_allclose(lf, ts[["footw_LF_x_m", "footw_LF_y_m", "footw_LF_z_m"]], atol=1e-5)
+    _, planned = _column(store, f"/{rec.FEET_PLANNED}", "Points3D:positions")
+    n_plan = [len(row) for row in planned]
+    assert n_plan == list(np.isfinite(ts[[f"plan_{leg}_x_m" for leg in LEG_NAMES]]).sum(axis=1))
+    _, vectors = _column(store, f"/{rec.CONTACT_FORCES}", "Arrows3D:vectors")
+    fz = np.array(vectors)[:, :, 2] / rec.FORCE_SCALE_M_PER_N
+    np.testing.assert_allclose(fz, ts[[f"force_{leg}_z_n" for leg in LEG_NAMES]], rtol=1e-5, atol=1e-2)
+
+
+def test_rrd_verify(run_dir: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "verify", str(run_dir / RECORDING_FILE)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+
+
+def test_same_run_twice_gives_equal_recordings(run_dir: Path, tmp_path: Path) -> None:
+    again = _run(tmp_path)
+    assert again.name == run_dir.name
+    done = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "compare", str(run_dir / RECORDING_FILE), str(again / RECORDING_FILE)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_resolve_targets(run_dir: Path) -> None:
+    root = run_dir.parents[1]
+    rrd = run_dir / RECORDING_FILE
+    assert resolve_recordings(str(run_dir), root) == [rrd]
+    assert resolve_recordings(f"{EXPERIMENT}/{run_dir.name}", root) == [rrd]
+    assert resolve_recordings(run_dir.name[:6], root) == [rrd]
+    assert resolve_recordings(EXPERIMENT, root) == [rrd]
+    assert viewer_command([rrd], web=True)[-4:] == ["--web-viewer", "--bind", "127.0.0.1", str(rrd)]
+
+
+def _output(result) -> str:
+    try:
+        return result.output + (result.stderr or "")
+    except ValueError:  # older click: stderr not captured separately
+        return result.output
+
+
+def test_view_missing_run_is_a_clear_error(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["view", "nope", "--runs", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "no run or experiment 'nope'" in _output(result)
+
+
+def test_view_run_without_recording_names_the_command(tmp_path: Path) -> None:
+    run = _run(tmp_path, record=False)
+    with pytest.raises(ConfigError, match=r"no recording for .*'repro run rec-test --force --out "):
+        resolve_recordings(str(run), tmp_path)
+    result = CliRunner().invoke(app, ["view", run.name, "--runs", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "no recording for" in _output(result)

@@ -1,0 +1,235 @@
+"""The report: built from a few short real runs; figures have the right panels and series; claims
+give the known verdict on synthetic summaries; two builds on the same runs are identical."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
+
+from repro.config.schema import RunConfig
+from repro.report import figures as F
+from repro.report.build import build_report
+from repro.report.claims import (
+    INCONCLUSIVE, NO_DATA_VERDICT, NOT_SUPPORTED, SUPPORTED, ClaimError, evaluate_claims, load_claims,
+)  # fmt: skip
+from repro.report.data import CONTROLLERS, load_runs
+from repro.report.stats import bootstrap_ci, bootstrap_diff
+from repro.store.execute import execute_run, write_experiment_summary
+from repro.store.runstore import RunStore, run_id
+
+CTRLS = list(CONTROLLERS)
+DURATION, STATS_START = 2.0, 0.5
+
+
+def _run(store: RunStore, experiment: str, axes: dict, **cfg) -> str:
+    c = RunConfig.model_validate({"duration": DURATION, "stats_start": STATS_START, **cfg})
+    s = execute_run(experiment, c.model_dump(mode="json"), str(store.root), axes, record=False)
+    assert s["status"] in ("ok", "fell"), s.get("error")
+    return run_id(c)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("runs")
+    store = RunStore(root)
+    ids: dict[str, set[str]] = {"controller-comparison": set(), "terrain-sweep": set()}
+    for ctrl in CTRLS:
+        for terrain in ("flat", "uneven"):
+            ids["controller-comparison"].add(_run(
+                store, "controller-comparison", {"controller.name": ctrl, "terrain": terrain, "seed": 0},
+                controller={"name": ctrl}, terrain=terrain, seed=0,
+            ))  # fmt: skip
+        for h in (0.20, 0.30):
+            ids["terrain-sweep"].add(_run(
+                store, "terrain-sweep", {"controller.name": ctrl, "terrain.height": h, "seed": 0},
+                controller={"name": ctrl}, terrain={"kind": "uneven", "height": h}, seed=0,
+            ))  # fmt: skip
+    for exp, expected in ids.items():
+        write_experiment_summary(store, exp, expected)
+    return root
+
+
+@pytest.fixture(scope="module")
+def data(runs):
+    return load_runs(runs)
+
+
+def _labels(ax) -> list[str]:
+    return [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+
+
+def test_data_lists_missing_with_command(data, runs):
+    assert data.has("controller-comparison") and data.has("terrain-sweep")
+    missing = {m.command for m in data.missing}
+    assert f"repro run stop-time --out {runs}" in missing
+    assert any("terrain-sweep" in n and "sweep points" in n for n in data.notes)
+
+
+def test_fig6_panels_and_one_series_per_controller(data):
+    fr = F.fig6_orientation(data, seed=0)
+    axes = fr.fig.axes
+    assert len(axes) == 8
+    for ax in axes:
+        names = [lab for lab in _labels(ax) if lab in CONTROLLERS.values()]
+        assert sorted(names) == sorted(CONTROLLERS.values())
+    assert [a.get_ylabel() for a in axes[::2]] == ["roll [deg]", "pitch [deg]", "yaw [deg]", "forward velocity [m/s]"]
+    assert "flat" in axes[0].get_title() and "uneven" in axes[1].get_title() and "seed 0" in axes[0].get_title()
+    plt.close(fr.fig)
+
+
+def test_sweep_figure_panels_and_series(data):
+    fr = F.fig_sweep(data)
+    assert len(fr.fig.axes) == 4
+    for ax in fr.fig.axes:
+        assert len(ax.containers) == len(CTRLS)  # one errorbar series per controller
+        assert sorted(c.get_label() for c in ax.containers) == sorted(CONTROLLERS.values())
+        assert "[" in ax.get_ylabel()
+        x = ax.containers[0].lines[0].get_xdata()
+        assert min(x) == pytest.approx(0.20, abs=0.01) and max(x) == pytest.approx(0.30, abs=0.01)
+    est = F.sweep_estimates(data)
+    assert set(est.controller) == set(CTRLS) and len(est) == 6
+    plt.close(fr.fig)
+
+
+def test_fig4_analytic_and_measured(data):
+    fr = F.fig4_swing(data)
+    axes = fr.fig.axes
+    assert len(axes) == 7
+    labels = _labels(axes[0])
+    assert any("1/20" in lab for lab in labels) and any("μ = 0" in lab for lab in labels)
+    assert any("measured" in lab for lab in labels)  # overlay from the stored run
+    # the analytic mu = 1/20 curve: x velocity is zero in the stop time
+    vel = next(ln for ln in axes[3].get_lines() if "1/20" in ln.get_label())
+    t, v = vel.get_xdata(), vel.get_ydata()
+    assert np.all(v[t < 0.5 * 0.05 * 0.5] == 0.0)
+    plt.close(fr.fig)
+
+
+def test_fig5_snapshots_or_a_note(data):
+    fr = F.fig5_snapshots(data)
+    if fr.fig is None:
+        assert fr.notes and "OpenGL" in fr.notes[0]
+        return
+    assert len(fr.fig.axes) == 2
+    for ax in fr.fig.axes:
+        img = ax.get_images()[0].get_array()
+        assert img.shape[2] == 3 and np.asarray(img).std() > 1.0  # a picture, not a blank frame
+    plt.close(fr.fig)
+
+
+def test_build_twice_identical(runs, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    ra = build_report(runs, a)
+    rb = build_report(runs, b)
+    assert ra.report.is_file() and set(F_NAMES) <= set(ra.figures)  # + fig5_snapshots where GL works
+    for sub in ("tables",):
+        files = sorted(p.relative_to(a) for p in (a / sub).iterdir())
+        assert files and files == sorted(p.relative_to(b) for p in (b / sub).iterdir())
+        for f in files:
+            assert (a / f).read_bytes() == (b / f).read_bytes(), f
+    assert ra.report.read_text() == rb.report.read_text()
+    for name in F_NAMES:
+        for ext in ("png", "svg"):
+            assert (a / "figures" / f"{name}.{ext}").read_bytes() == (b / "figures" / f"{name}.{ext}").read_bytes()
+    md = ra.report.read_text()
+    assert "## Missing runs" in md and "repro run stop-time" in md
+    assert "A-foot" in md  # assumptions register
+    assert "no data" in {c.verdict for c in ra.claims}
+
+
+F_NAMES = ("fig4_swing_trajectory", "fig6_orientation_velocity", "fig_terrain_sweep")
+
+
+# --- claims on synthetic summaries ---
+
+
+def _synthetic() -> dict[str, pd.DataFrame]:
+    rows = []
+    for seed in range(5):
+        e = 0.002 * (seed - 2)
+        rows += [
+            dict(controller="proposed", terrain_kind="flat", seed=seed, speed=0.40 + e, roll=1.00 + e, fell=False),
+            dict(controller="trajectory", terrain_kind="flat", seed=seed, speed=0.30 + e, roll=1.10 + e, fell=False),
+            # overlaps with proposed in speed: spread larger than the difference
+            dict(controller="vmc_fixed_swing", terrain_kind="flat", seed=seed, speed=0.41 + 10 * e, roll=1.002 + e,
+                 fell=seed < 3),
+        ]  # fmt: skip
+    df = pd.DataFrame(rows)
+    return {"cmp": df}
+
+
+def _claim(kind: str, metric: str, b: dict | None = None, **extra) -> dict:
+    check = {"experiment": "cmp", "metric": metric, "kind": kind, "where": {"terrain_kind": "flat"},
+             "a": {"controller": "proposed"}, **extra}  # fmt: skip
+    if b is not None:
+        check["b"] = b
+    return {"id": f"{kind}-{metric}", "checks": [check]}
+
+
+@pytest.mark.parametrize(
+    "claim, verdict",
+    [
+        (_claim("greater", "speed", {"controller": "trajectory"}), SUPPORTED),
+        (_claim("less", "speed", {"controller": "trajectory"}), NOT_SUPPORTED),
+        (_claim("greater", "speed", {"controller": "vmc_fixed_swing"}), INCONCLUSIVE),  # CIs overlap
+        (_claim("less", "roll", {"controller": "trajectory"}), SUPPORTED),
+        (_claim("similar", "roll", {"controller": "vmc_fixed_swing"}, abs_tol=0.05), SUPPORTED),
+        (_claim("similar", "roll", {"controller": "trajectory"}, abs_tol=0.05), NOT_SUPPORTED),
+        (_claim("similar", "roll", {"controller": "trajectory"}, rel_tol=0.5), SUPPORTED),
+        (_claim("at_most", "fell", value=0.0), SUPPORTED),
+        (_claim("at_least", "speed", value=0.5), NOT_SUPPORTED),
+        (_claim("greater", "speed", {"controller": "nobody"}), NO_DATA_VERDICT),
+        (_claim("less", "speed", {"axis_swing.mu": 0.0}), NO_DATA_VERDICT),  # column not in the runs
+    ],
+)
+def test_claim_verdicts(claim, verdict):
+    [r] = evaluate_claims([claim], _synthetic())
+    assert r.verdict == verdict, r.checks[0].detail
+
+
+def test_claim_combination_and_missing_experiment():
+    both = {"id": "c", "checks": [_claim("greater", "speed", {"controller": "trajectory"})["checks"][0],
+                                  _claim("greater", "speed", {"controller": "vmc_fixed_swing"})["checks"][0]]}
+    [r] = evaluate_claims([both], _synthetic())
+    assert r.verdict == INCONCLUSIVE and [c.verdict for c in r.checks] == [SUPPORTED, INCONCLUSIVE]
+    fall = {"id": "f", "checks": [{"experiment": "cmp", "metric": "fell", "kind": "greater",
+                                   "a": {"controller": "vmc_fixed_swing"}, "b": {"controller": "proposed"}}]}
+    [r] = evaluate_claims([fall], _synthetic())
+    assert r.checks[0].a.mean == pytest.approx(0.6) and r.checks[0].verdict in (SUPPORTED, INCONCLUSIVE)
+    gone = {"id": "g", "checks": [{**_claim("less", "speed", {"controller": "trajectory"})["checks"][0],
+                                   "experiment": "stop-time"}]}
+    [r] = evaluate_claims([gone], _synthetic(), {"stop-time": "repro run stop-time --out X"})
+    assert r.verdict == NO_DATA_VERDICT and "repro run stop-time --out X" in r.checks[0].detail
+
+
+def test_single_run_is_inconclusive():
+    df = _synthetic()["cmp"]
+    one = {"cmp": df[df.seed == 0]}
+    [r] = evaluate_claims([_claim("greater", "speed", {"controller": "trajectory"})], one)
+    assert r.verdict == INCONCLUSIVE
+
+
+def test_claims_file_is_valid_and_rejects_bad(tmp_path):
+    from repro.report.build import DEFAULT_CLAIMS
+
+    claims = load_claims(DEFAULT_CLAIMS)
+    assert len(claims) >= 10 and any(c["id"] == "stop-time-impact" for c in claims)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("claims:\n  - id: x\n    checks:\n      - {experiment: e, metric: m, kind: bigger, a: {}}\n")
+    with pytest.raises(ClaimError, match="bigger"):
+        load_claims(bad)
+
+
+def test_bootstrap_deterministic_and_order_free():
+    v = [0.3, 0.1, 0.5, 0.2, 0.4]
+    a, b = bootstrap_ci(v), bootstrap_ci(v[::-1])
+    assert a == b and a.lo < a.mean < a.hi and a.n == 5
+    assert bootstrap_ci([1.0]).n == 1 and not bootstrap_ci([1.0]).has_ci
+    c = bootstrap_ci([2.0] * 4)
+    assert c.lo == c.hi == 2.0
+    d = bootstrap_diff([1.0, 1.1, 0.9], [0.0, 0.1, -0.1])
+    assert d.mean == pytest.approx(1.0) and d.lo > 0.5
