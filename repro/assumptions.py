@@ -48,8 +48,9 @@ def _register() -> list[Assumption]:
             "A-roll", "roll control",
             "kept as in eq. 23; it has no effect",
             "T_x regulates roll",
-            "Q^-1 realises T_x only through lateral foot forces f_y, which a leg with pitch joints alone cannot "
-            "apply (J^T drops f_y). Roll gains x0 and x3 give the same run.",
+            "Q^-1 realises most of T_x through lateral foot forces f_y, which a leg with pitch joints alone cannot "
+            "apply (J^T drops f_y). Measured on flat-trot, 10 s: roll gains x0 and x3 change the roll trace by at "
+            "most 0.00004 and 0.0013 deg against the default (the roll-gain experiment repeats this over seeds).",
         ),
         Assumption(
             "A-swing-pd", "swing joint PD",
@@ -158,8 +159,12 @@ def _register() -> list[Assumption]:
             f"Webots UnevenTerrain defaults: {u.size_x:g} x {u.size_y:g} m, {u.x_dim} x {u.y_dim} points, "
             f"{u.octaves} octaves, flat start pad {u.flat_start} m; terrain seed = run seed",
             "UnevenTerrain PROTO, z dimension 0.2-0.3 m; extent and grid not given",
-            "The proto's defaults are the most likely setting; at 50 m the slopes are gentle (max ~0.006 rad). "
-            "The terrain-scale experiment varies the extent.",
+            "The paper names only the z dimension, so the proto's other defaults are the most faithful reading. "
+            "Measured (repro.model.terrain, height 0.2 m, seeds 0-2): along the 20 s path the ground under "
+            "a trot pair's two feet differs by 1.0-4.6 mm RMS at 50 m, 3.2-6.1 mm at 30 m, 4.2-7.5 mm at 20 m; a patch "
+            "under 17 m no longer holds the 8 m walk. No extent that holds the walk gives the 'apparent difference of "
+            "the height' of touchdown feet that Sec. 5 describes, so we keep the default and vary the extent in the "
+            "terrain-scale experiment.",
         ),
         Assumption(
             "A-mu-range", "stop-time scale mu",
