@@ -80,9 +80,8 @@ def timestep_study(duration: float, timesteps_ms: tuple[float, ...] = TIMESTEPS_
 
         def metrics(dt_ms: float) -> dict:
             if dt_ms not in cache:
-                cfg = RunConfig.model_validate(
-                    {"terrain": terrain, "duration": duration, "physics": {"timestep": dt_ms / 1000}}
-                )
+                cfg = RunConfig.model_validate({"terrain": terrain, "duration": duration, "stats_start": duration / 4,
+                                                "physics": {"timestep": dt_ms / 1000}})  # fmt: skip
                 r = run_episode(cfg)
                 cache[dt_ms] = episode_metrics(r.timeseries, cfg.stats_start) | {"fell": r.status == "fell"}
             return cache[dt_ms]
@@ -148,8 +147,8 @@ def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:
 
 def run_bench(quick: bool = False) -> dict[str, Any]:
     duration = 2.0 if quick else 20.0
-    flat = RunConfig.model_validate({"duration": duration})
-    uneven = RunConfig.model_validate({"duration": duration, "terrain": "uneven"})
+    flat = RunConfig.model_validate({"duration": duration, "stats_start": duration / 4})
+    uneven = flat.model_copy(update={"terrain": RunConfig.model_validate({"terrain": "uneven"}).terrain})
     out: dict[str, Any] = {
         "machine": {"cpus": os.cpu_count(), "platform": sys.platform, "python": sys.version.split()[0],
                     "mujoco": mujoco.__version__},  # fmt: skip

@@ -1,0 +1,78 @@
+"""The Ray executor against a local Ray instance, its failure modes, and `repro bench --quick`."""
+
+import json
+import sys
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from repro.cli import app
+
+runner = CliRunner()
+TIMING = ["wall_time_s", "physics_wall_time_s", "real_time_factor"]
+
+
+def _mini(tmp_path, n=3):
+    path = tmp_path / "mini.yaml"
+    path.write_text(f"name: mini\nbase:\n  duration: 1.0\n  stats_start: 0.5\nsweep:\n  seed: {list(range(n))}\n")
+    return path
+
+
+def test_ray_and_local_give_identical_summaries(tmp_path):
+    ray = pytest.importorskip("ray")
+    exp = _mini(tmp_path)
+    try:
+        res = runner.invoke(app, ["run", str(exp), "--out", str(tmp_path / "ray"), "--no-record", "--executor", "ray",
+                                  "-j", "2"])  # fmt: skip
+        assert res.exit_code == 0, res.output
+    finally:
+        ray.shutdown()
+    res = runner.invoke(app, ["run", str(exp), "--out", str(tmp_path / "local"), "--no-record", "-j", "2"])
+    assert res.exit_code == 0, res.output
+    a = pd.read_csv(tmp_path / "ray" / "mini" / "summary.csv").drop(columns=TIMING)
+    b = pd.read_csv(tmp_path / "local" / "mini" / "summary.csv").drop(columns=TIMING)
+    pd.testing.assert_frame_equal(a, b)
+    # the driver wrote complete run folders: the same files as local execution
+    for run in (tmp_path / "local" / "mini").iterdir():
+        if run.is_dir():
+            twin = tmp_path / "ray" / "mini" / run.name
+            assert sorted(p.name for p in twin.iterdir()) == sorted(p.name for p in run.iterdir())
+            pd.testing.assert_frame_equal(pd.read_parquet(twin / "timeseries.parquet"),
+                                          pd.read_parquet(run / "timeseries.parquet"))  # fmt: skip
+
+
+def test_missing_ray_extra_is_a_one_line_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    res = runner.invoke(app, ["run", str(_mini(tmp_path)), "--out", str(tmp_path / "r"), "--executor", "ray"])
+    assert res.exit_code == 2
+    assert "pip install 'repro[ray]'" in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_unreachable_cluster_is_a_one_line_error(tmp_path):
+    pytest.importorskip("ray")
+    res = runner.invoke(app, ["run", str(_mini(tmp_path)), "--out", str(tmp_path / "r"), "--executor", "ray",
+                              "--address", "127.0.0.1:1"])  # fmt: skip
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert lines[-1].startswith("error: cannot reach Ray cluster at 127.0.0.1:1")
+    assert not (tmp_path / "r" / "mini").exists() or not any((tmp_path / "r" / "mini").iterdir())
+
+
+def test_unknown_executor(tmp_path):
+    res = runner.invoke(app, ["run", str(_mini(tmp_path)), "--out", str(tmp_path / "r"), "--executor", "slurm"])
+    assert res.exit_code == 2 and "unknown executor 'slurm'" in res.output
+
+
+def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
+    out = tmp_path / "bench.json"
+    res = runner.invoke(app, ["bench", "--quick", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    for words in ("control loop", "recording:", "timestep study", "chosen timestep", "workers:", "driver peak RSS"):
+        assert words in res.output
+    data = json.loads(out.read_text())
+    assert {row["terrain"] for row in data["loop"]} == {"flat", "uneven"}
+    for row in data["loop"]:
+        assert row["mj_step_s"] > 0 and row["loop_s"] >= row["mj_step_s"]  # the loop contains the physics
+    assert {r["dt_ms"] for r in data["timestep_study"]} == {5.0, 1.0}
+    assert data["scaling"]["runs"] == 4 and data["driver_memory"]["rss_small_mb"] > 0
