@@ -115,7 +115,11 @@ def _register() -> list[Assumption]:
             f"{d.physics.timestep * 1000:g} ms, {d.physics.integrator}, control every {d.physics.substeps} steps "
             f"({d.physics.control_hz:g} Hz)",
             "Webots, 200 Hz control; basic timestep not given",
-            "The control period must be a whole number of steps (checked). Convergence in dt: `repro bench`.",
+            "The largest dt whose key metrics (speed, roll and pitch RMS, slip, fall) agree with dt/2 within 5 % "
+            "for the proposed controller on flat and uneven ground (10 s, seed 0): 5 ms failed (slip 7.3 % off on "
+            "flat), 2.5 ms agreed within 3.8 %. The baselines are chaotic: their single-run metrics differ by "
+            "8-95 % between dt and dt/2 at every dt tried (2.5 down to 0.5 ms), so they are compared over seeds "
+            "only. The control period must be a whole number of steps (checked). `repro bench` reruns the study.",
         ),
         Assumption(
             "A-friction", "ground friction", f"{d.physics.friction} (sliding), condim 3", "not given",

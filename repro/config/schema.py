@@ -53,7 +53,7 @@ class RobotConfig(Strict):
 
 
 class PhysicsConfig(Strict):
-    timestep: PosFloat = Field(0.001, description="physics timestep [s]")
+    timestep: PosFloat = Field(0.0025, description="physics timestep [s]; see A-physics and `repro bench`")
     control_hz: PosFloat = Field(200.0, description="control frequency, Sec. 5 [Hz]")
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] = "implicitfast"
     friction: float = Field(1.0, gt=0, le=3.0, description="foot-ground sliding friction")
