@@ -133,3 +133,34 @@ def test_gait_pairs_alternate():
     assert list(gp(0.1).swing) == [True, False, True, False]
     assert g(0.25).swing_time[0] == pytest.approx(0.25)
     assert g(0.75).stance_time[0] == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize("stance", [(0, 1, 2, 3), (0, 3)])
+def test_vmc_holds_the_robot_up_in_simulation(stance):
+    """Eqs. 11-23 alone (no gait) keep the trunk at its height in MuJoCo: four feet down, or one trot
+    pair down with the other two legs held by joint PD off the ground."""
+    from repro.control.controllers import Command, FixedSwing, VirtualModelStance
+    from repro.control.gait import GaitState
+    from repro.sim.episode import observe
+
+    cfg = RunConfig.model_validate({"controller": {"target_speed": 0.0}, "init": {"perturbation_deg": 0.0}})
+    ph, terrain = make_physics(cfg)
+    initial_state(ph, cfg, terrain, np.random.default_rng(0))
+    m, d = ph.model.ptr, ph.data.ptr
+    leg = Leg.from_config(cfg)
+    swing = tuple(i not in stance for i in range(4))
+    gait = GaitState(swing, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4)
+    vmc_stance, hold = VirtualModelStance(cfg, leg), FixedSwing(cfg, leg)
+    qi, di = ph.ids.qpos.tolist(), ph.ids.dof.tolist()
+    z0 = d.qpos[2]
+    for k in range(200):  # 1 s at 200 Hz
+        obs = observe(k * 0.005, d.qpos.tolist(), d.qvel.tolist(), qi, di)
+        cmd = Command(gait=gait)
+        hold(obs, gait, leg.stance_height(obs.q, swing), cmd)
+        vmc_stance(obs, gait, leg.stance_height(obs.q, swing), cmd)
+        d.ctrl[:] = cmd.tau
+        mujoco.mj_step(m, d, cfg.physics.substeps)
+    assert abs(d.qpos[2] - z0) < 0.05  # stands at (about) the commanded height
+    final = observe(1.0, d.qpos.tolist(), d.qvel.tolist(), qi, di)
+    assert abs(np.degrees(final.roll)) < 10 and abs(np.degrees(final.pitch)) < 10
+    assert np.linalg.norm(d.qvel[0:3]) < 0.2  # and is not falling

@@ -67,6 +67,18 @@ def initial_state(physics: QuadrupedPhysics, cfg: RunConfig, terrain: TerrainSur
     mujoco.mj_forward(physics.model.ptr, d.ptr)
 
 
+def observe(t: float, qp: list[float], qv: list[float], qpos_idx: list[int], dof_idx: list[int]) -> Observation:
+    """The ideal IMU and encoders: attitude from the free joint's quaternion, its body-frame angular
+    velocity, the trunk velocity rotated into the heading (yaw) frame, joint angles and rates."""
+    roll, pitch, yaw = quat_to_rpy(qp[3:7])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return Observation(
+        t, roll, pitch, yaw, (qv[3], qv[4], qv[5]),
+        (cy * qv[0] + sy * qv[1], -sy * qv[0] + cy * qv[1], qv[2]),
+        [qp[i] for i in qpos_idx], [qv[i] for i in dof_idx],
+    )  # fmt: skip
+
+
 def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None) -> EpisodeResult:
     wall0 = time.perf_counter()
     physics, terrain = make_physics(cfg)
@@ -92,13 +104,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None) 
     for k in range(n_steps):
         t = k * dt_ctrl
         qp, qv = d.qpos.tolist(), d.qvel.tolist()
-        roll, pitch, yaw = quat_to_rpy(qp[3:7])
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        obs = Observation(
-            t, roll, pitch, yaw, (qv[3], qv[4], qv[5]),
-            (cy * qv[0] + sy * qv[1], -sy * qv[0] + cy * qv[1], qv[2]),
-            [qp[i] for i in qpos_idx], [qv[i] for i in dof_idx],
-        )  # fmt: skip
+        obs = observe(t, qp, qv, qpos_idx, dof_idx)
+        roll, pitch = obs.roll, obs.pitch
         if noisy:
             obs = _noisy(obs, noise, rng)
         cmd = controller(obs)
