@@ -14,10 +14,11 @@ import os
 import platform
 import shutil
 import subprocess
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import pandas as pd
 import yaml
@@ -115,6 +116,20 @@ class RunStore:
     def read_summary(self, experiment: str, rid: str) -> dict[str, Any]:
         return json.loads((self.run_dir(experiment, rid) / SUMMARY_FILE).read_text())
 
+    @contextmanager
+    def _staged(self, experiment: str, rid: str) -> Iterator[Path]:
+        """A temporary sibling folder, renamed into place when the block succeeds (atomic on one filesystem)."""
+        final = self.run_dir(experiment, rid)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        yield tmp
+        if final.exists():
+            shutil.rmtree(final)  # --force, or a concurrent writer of the same deterministic run
+        os.replace(tmp, final)
+
     def write_run(
         self,
         experiment: str,
@@ -124,41 +139,23 @@ class RunStore:
         prov: dict[str, Any],
         extra_files: dict[str, Path] | None = None,
     ) -> Path:
-        """Write all files into a temporary folder, then rename it into place (atomic on one filesystem)."""
-        rid = summary["run_id"]
-        final = self.run_dir(experiment, rid)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}"
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir()
-        (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config_dict(cfg), sort_keys=False))
-        if timeseries is not None:
-            timeseries.to_parquet(tmp / TIMESERIES_FILE, index=False)
-        for name, src in (extra_files or {}).items():
-            shutil.move(str(src), tmp / name)
-        (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
-        # summary.json last: its presence is what marks a run complete.
-        (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
-        if final.exists():
-            shutil.rmtree(final)  # --force, or a concurrent writer of the same deterministic run
-        os.replace(tmp, final)
-        return final
+        with self._staged(experiment, summary["run_id"]) as tmp:
+            (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config_dict(cfg), sort_keys=False))
+            if timeseries is not None:
+                timeseries.to_parquet(tmp / TIMESERIES_FILE, index=False)
+            for name, src in (extra_files or {}).items():
+                shutil.move(str(src), tmp / name)
+            (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
+            # summary.json last: its presence is what marks a run complete.
+            (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+        return self.run_dir(experiment, summary["run_id"])
 
     def write_files(self, experiment: str, rid: str, files: dict[str, bytes]) -> Path:
-        """Place a run made elsewhere (a Ray worker): same temporary-folder-then-rename as write_run."""
-        final = self.run_dir(experiment, rid)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}"
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir()
-        for name, data in sorted(files.items(), key=lambda kv: kv[0] == SUMMARY_FILE):  # summary last
-            (tmp / name).write_bytes(data)
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(tmp, final)
-        return final
+        """Place a run made elsewhere (a Ray worker), staged like write_run."""
+        with self._staged(experiment, rid) as tmp:
+            for name, data in sorted(files.items(), key=lambda kv: kv[0] == SUMMARY_FILE):  # summary last
+                (tmp / name).write_bytes(data)
+        return self.run_dir(experiment, rid)
 
     def clean_temporaries(self, experiment: str) -> int:
         """Remove folders left by interrupted runs (never complete runs)."""
