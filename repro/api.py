@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Iterable
 
@@ -111,9 +110,3 @@ def validate_files(files: Iterable[str]) -> list[str]:
         except ConfigError as exc:
             problems.extend(str(exc).splitlines())
     return problems
-
-
-def timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t0

@@ -7,7 +7,6 @@ complete run folder and returns its summary. Results do not depend on the number
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 import traceback
@@ -15,7 +14,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Iterable
 
 import pandas as pd
 
@@ -105,9 +104,6 @@ def plan_pending(runs: list[PlannedRun], store: RunStore, force: bool) -> tuple[
     return pending, done
 
 
-Submit = Callable[[PlannedRun], Any]
-
-
 def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: bool) -> Iterable[dict]:
     """Yield summaries as local worker processes finish them (in-process for one job)."""
     if jobs <= 1 or len(runs) <= 1:
@@ -173,10 +169,3 @@ def is_failure(summary: dict[str, Any]) -> bool:
 
 def default_jobs() -> int:
     return max(1, os.cpu_count() or 1)
-
-
-def eta_text(done: int, total: int, elapsed: float) -> str:
-    if done == 0 or total == 0:
-        return "?"
-    left = elapsed / done * (total - done)
-    return f"{math.ceil(left)} s"
