@@ -150,3 +150,88 @@ claims:
         where: {controller: proposed, terrain_kind: flat}
         a: {axis_swing.mu: 0.05}
         b: {axis_swing.mu: 0.0}
+
+  # --- Findings of the sensitivity experiments (issue 7; reports section "Sensitivity"), written as checks
+  # before the full runs. The roll "no effect" tolerance, +-0.05 deg on the CI of the difference of mean
+  # roll RMS, is a quarter of the flat-ground roll RMS in the reproduction notes (0.21 deg).
+
+  - id: finding-roll-gains-no-effect
+    source: "finding (A-roll), eq. 23"
+    quote: "We use a virtual spring-damper model to adjust the row pitch yaw (RPY) angle, height, and velocity of the torso"
+    note: "finding: roll gains 0 / 0 and 3x (1800 / 180) against the default 600 / 60 change the proposed controller's roll RMS by less than +-0.05 deg; supported = the roll terms have no effect"
+    checks:
+      - experiment: roll-gains
+        metric: roll_rms_deg
+        kind: similar
+        abs_tol: 0.05
+        where: {terrain_kind: flat}
+        a: {axis_controller.vmc.k_phi_x: 0.0, axis_controller.vmc.k_omega_x: 0.0}
+        b: {axis_controller.vmc.k_phi_x: 600.0, axis_controller.vmc.k_omega_x: 60.0}
+      - experiment: roll-gains
+        metric: roll_rms_deg
+        kind: similar
+        abs_tol: 0.05
+        where: {terrain_kind: flat}
+        a: {axis_controller.vmc.k_phi_x: 1800.0, axis_controller.vmc.k_omega_x: 180.0}
+        b: {axis_controller.vmc.k_phi_x: 600.0, axis_controller.vmc.k_omega_x: 60.0}
+      - experiment: roll-gains
+        metric: roll_rms_deg
+        kind: similar
+        abs_tol: 0.05
+        where: {terrain_kind: uneven}
+        a: {axis_controller.vmc.k_phi_x: 0.0, axis_controller.vmc.k_omega_x: 0.0}
+        b: {axis_controller.vmc.k_phi_x: 600.0, axis_controller.vmc.k_omega_x: 60.0}
+      - experiment: roll-gains
+        metric: roll_rms_deg
+        kind: similar
+        abs_tol: 0.05
+        where: {terrain_kind: uneven}
+        a: {axis_controller.vmc.k_phi_x: 1800.0, axis_controller.vmc.k_omega_x: 180.0}
+        b: {axis_controller.vmc.k_phi_x: 600.0, axis_controller.vmc.k_omega_x: 60.0}
+
+  - id: finding-point-feet-fall
+    source: "finding (A-foot), Sec. 3.2"
+    quote: "In our quadruped model, each leg has two joints, which locate at the hip and knee."
+    note: "finding: with point-like (sphere, radius 0.03 m) feet and pitch joints only, the proposed controller falls on flat ground more often than not (fall rate at least 0.5)"
+    checks:
+      - experiment: foot-shape-sphere
+        metric: fell
+        kind: at_least
+        value: 0.5
+        where: {controller: proposed, terrain_kind: flat}
+        a: {}
+
+  - id: finding-trunk-mass-slower
+    source: "finding (A-mass), eq. 21"
+    quote: "Here, for simplification, we ignore the inertia of the robot's legs."
+    note: "finding: M in eq. 21 as the trunk's 55 kg (legs ignored) instead of the whole robot's 91 kg makes the proposed controller walk slower on flat ground"
+    checks:
+      - experiment: mass-model
+        metric: mean_forward_speed_mps
+        kind: less
+        where: {controller: proposed, terrain_kind: flat}
+        a: {axis_controller.vmc.mass_model: trunk}
+        b: {axis_controller.vmc.mass_model: whole_robot}
+
+  - id: pace-keeps-balance
+    source: "Sec. 4.1"
+    quote: "For the pace gait, the set of u and v is always picked up from ipsilateral pairs"
+    note: "the paper writes its stance control for pace too; checked: the proposed controller paces 20 s on flat ground without falling (Q is singular for pace, forces by least squares)"
+    checks:
+      - experiment: pace-gait
+        metric: fell
+        kind: at_most
+        value: 0.0
+        a: {gait: pace}
+
+  - id: slip-above-0.24-20m-patch
+    source: "Sec. 5, terrain sweep"
+    quote: "The robot gets easier slip when the z dimension is more than 0.24m."
+    note: "the slip claim on a 20 m x 20 m patch (the noise spans one cell whatever the extent: 2.5x steeper than the 50 m default; the 20 s walk stays on it); proposed controller, heights 0.26-0.30 vs 0.20-0.24 m"
+    checks:
+      - experiment: terrain-scale-20
+        metric: stance_slip_mps
+        kind: greater
+        where: {controller: proposed}
+        a: {terrain_height: {gt: 0.24}}
+        b: {terrain_height: {le: 0.24}}

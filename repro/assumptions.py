@@ -58,7 +58,8 @@ def _register() -> list[Assumption]:
             "IK gives joint targets; the tracking law is not given",
             "The paper assumes the foot follows its plan. Lowest kp of {400, 600, 800, 1000, 1500} (kd = 0.02 kp) "
             "whose swing tracking RMS on flat-trot is below 1 cm: 400/12 gave 1.28 cm, 600/12 1.01 cm, 800/16 0.79 cm. "
-            "Stiffer swing legs walk slightly slower (0.386 -> 0.362 m/s from 400 to 1500).",
+            "Stiffer swing legs walk slightly slower (0.386 -> 0.362 m/s from 400 to 1500). Fragile in kd: doubling "
+            "kd to 32 made the robot fall in 5/5 runs on flat and on uneven ground (gain-sensitivity experiment).",
         ),
         Assumption(
             "A-stance-pd", "baseline (i) stance joint PD",
@@ -91,7 +92,10 @@ def _register() -> list[Assumption]:
             "A-mass", "M in eq. 21",
             f"{c.vmc.mass_model}: {total_mass(d.robot):.0f} kg",
             "M, unspecified; the text says leg inertia is ignored",
-            "With the trunk's 55 kg the gravity term misses 36 kg and the robot sags (mass experiment).",
+            "The whole robot is what the stance feet carry. Measured (mass-model experiment, 5 seeds): with the trunk's "
+            "55 kg the proposed controller walks 0.364 against 0.377 m/s on flat ground and 0.361 against 0.371 m/s on "
+            "uneven ground, no falls either way (the reproduction notes' 'sags to 0.09 m/s' did not reproduce here); "
+            "baseline (ii) slows to 0.179 m/s on flat ground with 55 kg.",
         ),
         Assumption(
             "A-speed", "target speed v_xd",

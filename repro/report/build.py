@@ -17,6 +17,7 @@ from repro.config.files import PROJECT_ROOT
 from repro.report import figures as F
 from repro.report.claims import ClaimResult, evaluate_claims, load_claims
 from repro.report.data import EXPERIMENTS, Missing, RunsData, load_runs, run_command
+from repro.report.sensitivity import build_sensitivity, findings_markdown, sections_markdown
 from repro.report.tables import claims_table, comparison_table, stop_time_table, sweep_table, write_table
 
 DEFAULT_CLAIMS = PROJECT_ROOT / "reports" / "claims.yaml"
@@ -130,8 +131,16 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
         df, md = made
         result.written += write_table(df, md, tab_dir, name)
         sections[name] = md
+    sens = build_sensitivity(runs_dir, fig_dir, tab_dir)  # issue 7: figures, tables, findings
+    result.written += sens.written
+    result.figures += sens.figures
+    result.missing += [m for m in sens.missing if m.command not in {x.command for x in result.missing}]
+    result.notes += [n for n in sens.data.notes if n not in result.notes]
+    fdf, fmd = findings_markdown(sens)
+    result.written += write_table(fdf, fmd, tab_dir, "findings")
     claims_path = Path(claims_path) if claims_path else DEFAULT_CLAIMS
-    result.claims = evaluate_claims(load_claims(claims_path), data.summaries, commands)
+    result.claims = evaluate_claims(load_claims(claims_path), {**sens.summaries, **data.summaries},
+                                    {**sens.commands, **commands})
     cdf, cmd = claims_table(result.claims)
     result.written += write_table(cdf, cmd, tab_dir, "claims")
 
@@ -155,6 +164,8 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
     md += ["## Claims\n", f"Evaluated from `{claims_path.name}` by the generic rules of `repro/report/claims.py`: "
            "a difference is supported when the groups' CIs do not overlap, inconclusive when they do; "
            "`similar` compares the CI of the difference with the stated tolerance.\n", cmd]
+    md += ["### Findings: what the results depend on\n", "One row per sensitivity experiment (details in "
+           "[Sensitivity](#sensitivity-what-the-results-depend-on)); the numbers are computed from the runs.\n", fmd]
     md += ["## Fig. 4 — swing foot trajectory\n", _figure_md(drawn["fig4_swing_trajectory"], "fig4", "")]
     md += ["## Fig. 5 — snapshots\n",
            _figure_md(drawn["fig5_snapshots"], "fig5", f"not drawn: no `controller-comparison` runs "
@@ -176,6 +187,7 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
     md.append(sections.get("stop_time", f"_no `stop-time` runs (`{commands['stop-time']}`)_\n"))
     if "stop_time" in sections:
         md.append("CSV: [tables/stop_time.csv](tables/stop_time.csv)\n")
+    md.append(sections_markdown(sens))
     md += ["## Assumptions register\n", "Every value the paper leaves out, from `repro.assumptions.ASSUMPTIONS`.\n",
            _assumptions_md()]
     md += ["## Provenance\n", _provenance_md(data)]
