@@ -66,21 +66,71 @@ def test_expected_entities_exist(store) -> None:
         [f"/{rec.ROBOT}/{g}" for g in geoms]
         + [f"/{rec.TERRAIN}/ground", f"/{rec.FEET_PLANNED}", f"/{rec.FEET_MEASURED}", f"/{rec.FEET_PLANNED_PATH}"]
         + [f"/{rec.FEET_MEASURED_PATH}", f"/{rec.CONTACT_FORCES}", f"/{rec.VMC_FORCE}", f"/{rec.VMC_TORQUE}"]
-        + [f"/{rec.plot_path(c)}" for c in rec.PLOT_COLUMNS + list(rec.DEG_COLUMNS)]
+        + [f"/{rec.plot_path(g)}" for g in rec.PLOT_GROUPS]
         + ["/__properties/config", "/__properties/summary", "/__properties/provenance"]
     )
     missing = [p for p in expected if f"{p} rows=" not in summary]
     assert not missing
 
 
+def _static(store, entity: str, component: str) -> list:
+    chunks = store.stream().filter(content=entity, is_static=True, components=component).to_chunks()
+    return [v for chunk in chunks for v in chunk.to_record_batch().column(component).to_pylist()]
+
+
 def test_plots_equal_timeseries(store, ts: pd.DataFrame) -> None:
     t_ns = np.round(ts.t_s.to_numpy() * 1e9).astype(np.int64)
+    assert sorted(rec.PLOT_COLUMNS) == sorted(set(rec.PLOT_COLUMNS))  # every column in one group only
+    for group, columns in rec.PLOT_GROUPS.items():
+        entity = f"/{rec.plot_path(group)}"
+        assert _static(store, entity, "SeriesLines:names") == [columns], group  # series named after the columns
+        times, values = _column(store, entity, "Scalars:scalars")
+        assert np.array_equal(times, t_ns), group  # one row per control step, at t_s
+        assert np.array(values).shape == (len(ts), len(columns)), group
     for col in rec.PLOT_COLUMNS:
-        times, values = _column(store, f"/{rec.plot_path(col)}", "Scalars:scalars")
-        assert np.array_equal(times, t_ns), col  # one row per control step, at t_s
-        np.testing.assert_array_equal(np.array(values, dtype=float)[:, 0], ts[col].to_numpy(dtype=float), err_msg=col)
-    _, roll_deg = _column(store, f"/{rec.plot_path('roll_deg')}", "Scalars:scalars")
-    np.testing.assert_allclose(np.array(roll_deg)[:, 0], np.degrees(ts.roll_rad))
+        entity, i = rec.plot_series(col)
+        _, values = _column(store, f"/{entity}", "Scalars:scalars")
+        np.testing.assert_array_equal(np.array(values, dtype=float)[:, i], ts[col].to_numpy(dtype=float), err_msg=col)
+    for deg, rad in rec.DEG_COLUMNS.items():
+        entity, i = rec.plot_series(deg)
+        _, values = _column(store, f"/{entity}", "Scalars:scalars")
+        np.testing.assert_allclose(np.array(values)[:, i], np.degrees(ts[rad]), err_msg=deg)
+
+
+def test_blueprint_shows_recorded_plots() -> None:
+    # The default blueprint's time series views name plot entities that the recording writes.
+    def views(item) -> list:
+        return [v for c in item.contents for v in views(c)] if isinstance(item, rr.blueprint.Container) else [item]
+
+    all_views = views(rec.default_blueprint().root_container)
+    assert any(isinstance(v, rr.blueprint.Spatial3DView) for v in all_views)
+    shown = {str(c) for v in all_views if isinstance(v, rr.blueprint.TimeSeriesView) for c in v.contents}
+    assert {rec.plot_path("attitude"), rec.plot_path("velocity"), rec.plot_path("joints/q")} <= shown
+    assert shown <= {rec.plot_path(g) for g in rec.PLOT_GROUPS}
+
+
+def test_numpy_kinematics_equals_mujoco(ts: pd.DataFrame) -> None:
+    # The vectorised replay gives MuJoCo's geom poses (mj_kinematics on the full scene) on any row.
+    import mujoco
+
+    from repro.sim.episode import make_physics
+
+    robot = rec.robot_replay(CFG.robot)
+    pos, quat = rec.geom_poses(robot.model, robot.qpos(ts), robot.geoms)
+    physics, _ = make_physics(CFG)
+    m, d = physics.model.ptr, physics.data.ptr
+    names = [mujoco.mj_id2name(robot.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in robot.geoms]
+    scene_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
+    assert min(scene_geoms) >= 0
+    for k in (0, 1, len(ts) // 2, len(ts) - 1):
+        d.qpos[0:7] = ts.loc[k, ["trunk_x_m", "trunk_y_m", "trunk_z_m", "trunk_qw", "trunk_qx", "trunk_qy", "trunk_qz"]]
+        d.qpos[physics.ids.qpos] = ts.loc[k, [f"q_{j}_rad" for j in rec.JOINT_NAMES]]
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(pos[k], d.geom_xpos[scene_geoms], atol=1e-12)
+        mats = np.zeros((len(names), 9))
+        for i in range(len(names)):
+            mujoco.mju_quat2Mat(mats[i], quat[k, i])
+        np.testing.assert_allclose(mats, d.geom_xmat[scene_geoms], atol=1e-12)
 
 
 def test_geom_poses_replay_the_recorded_state(store, ts: pd.DataFrame) -> None:
