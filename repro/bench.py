@@ -56,20 +56,30 @@ def loop_overhead(cfg: RunConfig) -> dict[str, float]:
     }
 
 
-def recording_overhead(cfg: RunConfig) -> dict[str, float]:
+def recording_overhead(cfg: RunConfig, repeats: int = 6) -> dict[str, float]:
+    """Median write time of a warm process (the first write, with Rerun's start-up, reported apart)."""
     from repro.record.recording import write_recording
     from repro.store.execute import build_summary
 
-    r = run_episode(cfg)
-    summary = build_summary("bench", cfg, r, {})
+    walls, recs = [], []
+    first = None
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.rrd"
-        t0 = time.perf_counter()
-        write_recording(r, summary, path)
-        rec = time.perf_counter() - t0
+        for i in range(repeats):
+            r = run_episode(cfg)
+            summary = build_summary("bench", cfg, r, {})
+            path = Path(tmp) / f"bench{i}.rrd"
+            t0 = time.perf_counter()
+            write_recording(r, summary, path)
+            rec = time.perf_counter() - t0
+            if first is None:
+                first = rec  # includes the process's one-time Rerun start-up
+            else:
+                walls.append(r.wall_time_s)
+                recs.append(rec)
         size = path.stat().st_size
-    return {"episode_wall_s": r.wall_time_s, "recording_s": rec, "overhead_pct": 100 * rec / r.wall_time_s,
-            "file_mb": size / 1e6}  # fmt: skip
+    wall, rec = float(np.median(walls)), float(np.median(recs))
+    return {"episode_wall_s": wall, "recording_s": rec, "overhead_pct": 100 * rec / wall,
+            "first_recording_s": first, "file_mb": size / 1e6}  # fmt: skip
 
 
 def timestep_study(duration: float, timesteps_ms: tuple[float, ...] = TIMESTEPS_MS) -> list[dict[str, Any]]:
@@ -155,9 +165,9 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "bare_mj_step_per_s": {"flat": bare_physics(flat, 2000 if quick else 20000),
                                "uneven": bare_physics(uneven, 2000 if quick else 20000)},  # fmt: skip
         "loop": [loop_overhead(flat), loop_overhead(uneven)],
-        "recording": recording_overhead(flat),
+        "recording": recording_overhead(flat, 3 if quick else 6),
         "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
-        "scaling": scaling(4 if quick else 16, 0.5 if quick else 4.0),
+        "scaling": scaling(4 if quick else 40, 0.5 if quick else 20.0),
         "driver_memory": driver_memory(2 if quick else 10, 4 if quick else 200, 0.2),
     }
     out["chosen_timestep_ms"] = chosen_timestep(out["timestep_study"])

@@ -27,7 +27,8 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
     console.print(t)
     rec = r["recording"]
     console.print(f"recording: {rec['recording_s']:.3f} s on a {rec['episode_wall_s']:.3f} s episode "
-                  f"(+{rec['overhead_pct']:.1f} %), {rec['file_mb']:.1f} MB")  # fmt: skip
+                  f"(+{rec['overhead_pct']:.1f} %, median, warm process; first write in a process "
+                  f"{rec['first_recording_s']:.3f} s), {rec['file_mb']:.1f} MB")  # fmt: skip
     t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δslip", "converged",
               title="timestep study: metrics at dt vs dt/2 (relative differences)")  # fmt: skip
     for row in r["timestep_study"]:

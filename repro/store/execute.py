@@ -110,7 +110,10 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, record)
         return
-    ctx = get_context("spawn")  # no fork of a process that may hold threads (rich, MuJoCo)
+    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
+    # no fork of this process, which may hold threads: rich's progress refresh).
+    ctx = get_context("forkserver")
+    ctx.set_forkserver_preload(["repro.store.execute"])
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         queue = list(runs)
         inflight: set[Future] = set()
