@@ -9,6 +9,14 @@
 # results, as: the 95 % CI of the difference of the mean RMS angles lies within +-0.5 deg, about the
 # resolution at which Fig. 6 of the paper could show a difference.
 
+# A minimum effect for every greater/less check: a difference smaller than 5 % of the compared mean is
+# reported as inconclusive even when the CIs separate. 5 % is the tolerance within which the physics
+# timestep study (repro bench) calls two simulations the same, so smaller differences are within the
+# simulation's numerical uncertainty. (Added after the first full run showed near-zero-width CIs on
+# flat ground, where seeds differ only by a 0.5 deg initial tilt.)
+defaults:
+  min_rel_effect: 0.05
+
 claims:
   - id: flat-roll-vs-i
     source: "Sec. 5, flat terrain"

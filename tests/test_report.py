@@ -233,3 +233,23 @@ def test_bootstrap_deterministic_and_order_free():
     assert c.lo == c.hi == 2.0
     d = bootstrap_diff([1.0, 1.1, 0.9], [0.0, 0.1, -0.1])
     assert d.mean == pytest.approx(1.0) and d.lo > 0.5
+
+
+def test_min_rel_effect_makes_a_tiny_separated_difference_inconclusive(tmp_path):
+    # proposed 0.40 vs trajectory 0.30: 33 % apart, separated -> supported under a 5 % minimum, and
+    # inconclusive under a 50 % minimum (resolved, but smaller than the minimum effect)
+    check = _claim("greater", "speed", {"controller": "trajectory"})
+    [r] = evaluate_claims([check], _synthetic())
+    assert r.verdict == SUPPORTED
+    strict = _claim("greater", "speed", {"controller": "trajectory"}, min_rel_effect=0.5)
+    [r] = evaluate_claims([strict], _synthetic())
+    assert r.verdict == INCONCLUSIVE and "minimum effect" in r.checks[0].detail
+    # the file-level default applies to every greater/less check that does not set its own
+    path = tmp_path / "c.yaml"
+    path.write_text(
+        "defaults: {min_rel_effect: 0.5}\nclaims:\n  - id: x\n    checks:\n"
+        "      - {experiment: cmp, metric: speed, kind: greater, where: {terrain_kind: flat},"
+        " a: {controller: proposed}, b: {controller: trajectory}}\n"
+    )
+    [r] = evaluate_claims(load_claims(path), _synthetic())
+    assert r.verdict == INCONCLUSIVE

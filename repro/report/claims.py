@@ -8,7 +8,9 @@ Selections map a column to a value (floats compared with a tolerance), a list (a
 operator mapping {gt, ge, lt, le, eq, ne: x}. Check kinds, each on means with 95 % bootstrap CIs:
 
 - greater / less: a's CI entirely above / below b's -> supported; entirely on the wrong side ->
-  not supported; CIs overlap -> inconclusive.
+  not supported; CIs overlap -> inconclusive. With `min_rel_effect` (per check, or for all checks
+  under the file's top-level `defaults:`), a separated difference smaller than that fraction of
+  |mean(b)| is inconclusive: resolved, but too small to count as the claimed effect.
 - similar: the CI of mean(a) - mean(b) inside [-tol, +tol] -> supported; entirely outside -> not
   supported; else inconclusive. tol = `abs_tol`, or `rel_tol` x |mean(b)|.
 - at_most / at_least `value`: a's CI entirely on the claimed side (inclusive) -> supported; entirely
@@ -79,9 +81,16 @@ def load_claims(path: Path) -> list[dict[str, Any]]:
     claims = data.get("claims") if isinstance(data, dict) else None
     if not isinstance(claims, list):
         raise ClaimError(f"{path}: expected a top-level `claims:` list")
+    defaults = data.get("defaults") or {}
+    if set(defaults) - {"min_rel_effect"}:
+        raise ClaimError(f"{path}: unknown default(s) {sorted(set(defaults) - {'min_rel_effect'})}")
     ids = set()
     for c in claims:
         _validate(c, path)
+        for ch in c["checks"]:
+            if ch["kind"] in ("greater", "less"):
+                for key, value in defaults.items():
+                    ch.setdefault(key, value)
         if c["id"] in ids:
             raise ClaimError(f"{path}: claim id '{c['id']}' appears twice")
         ids.add(c["id"])
@@ -99,7 +108,8 @@ def _validate(c: Any, path: Path) -> None:
     if not isinstance(checks, list) or not checks:
         raise ClaimError(f"{where}: `checks` must be a non-empty list")
     for ch in checks:
-        unknown = set(ch) - {"experiment", "metric", "kind", "where", "a", "b", "value", "abs_tol", "rel_tol"}
+        unknown = set(ch) - {"experiment", "metric", "kind", "where", "a", "b", "value", "abs_tol", "rel_tol",
+                             "min_rel_effect"}
         if unknown:
             raise ClaimError(f"{where}: unknown check key(s) {sorted(unknown)}")
         for key in ("experiment", "metric", "kind", "a"):
@@ -215,6 +225,11 @@ def evaluate_check(ch: dict[str, Any], summaries: dict[str, pd.DataFrame], comma
         else:
             rel = "above" if result.a.lo > result.b.hi else "below" if result.a.hi < result.b.lo else "overlap"
             result.detail = f"CIs {rel}" if rel == "overlap" else f"a's CI entirely {rel} b's"
+            min_rel = ch.get("min_rel_effect")
+            effect = abs(result.a.mean - result.b.mean) / max(abs(result.b.mean), 1e-12)
+            if min_rel is not None and result.verdict == SUPPORTED and effect < float(min_rel):
+                result.verdict = INCONCLUSIVE
+                result.detail += f", but the difference ({100 * effect:.2g} % of b) is below the {100 * float(min_rel):g} % minimum effect"
         return result
     # similar
     d = bootstrap_diff(va, vb)
