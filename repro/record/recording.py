@@ -83,7 +83,8 @@ def _log_properties(rec: rr.RecordingStream, result: EpisodeResult, summary: dic
     cfg = result.config.model_dump(mode="json")
     name = f"{summary.get('experiment', '?')}/{result.config.controller.name}/{result.config.terrain.kind}/seed{result.config.seed}"
     rec.send_recording_name(name)
-    rec.send_property("config", _any_values(cfg))
+    # The config as one exact JSON value (its ~80 leaves as separate values cost more than the rest).
+    rec.send_property("config", rr.AnyValues(json=json.dumps(cfg, sort_keys=True)))
     rec.send_property("summary", _any_values({k: v for k, v in summary.items() if k not in TIMING_KEYS}))
     from repro.store.runstore import now, provenance  # late: keeps the store out of this module's imports
 

@@ -126,7 +126,9 @@ class _Columns:
     """The timeseries as numpy: `ts["a"]` is one column, `ts["a", "b", ...]` the (n, k) stack."""
 
     def __init__(self, df: pd.DataFrame) -> None:
-        self._df, self._cache = df, {}
+        # One conversion of the whole frame: pandas column access costs ~0.5 ms a call here.
+        self._data = df.to_numpy(dtype=np.float64)
+        self._index = {c: i for i, c in enumerate(df.columns)}
         self.n = len(df)
 
     def __len__(self) -> int:
@@ -134,10 +136,8 @@ class _Columns:
 
     def __getitem__(self, key: str | tuple[str, ...]) -> np.ndarray:
         if isinstance(key, tuple):
-            return np.stack([self[k] for k in key], axis=1)
-        if key not in self._cache:
-            self._cache[key] = self._df[key].to_numpy(dtype=np.float64)
-        return self._cache[key]
+            return self._data[:, [self._index[k] for k in key]]
+        return self._data[:, self._index[key]]
 
 
 # --- plots --------------------------------------------------------------------------------------
