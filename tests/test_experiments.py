@@ -42,6 +42,7 @@ EXPECTED = {
     "unknown_foot.yaml": "base.robot.foot.shape: Input should be 'sphere' or 'cylinder'",
     "unreachable_height.yaml": "leg cannot reach",
     "missing_include.yaml": "include: unknown experiment 'no-such-experiment'",
+    "include_path_escape.yaml": "include.0: String should match pattern",
 }
 
 

@@ -227,7 +227,9 @@ class ExperimentConfig(Strict):
     sweep: dict[str, list[Any]] = Field(
         default_factory=dict, description="dotted RunConfig path -> values; the grid is their product"
     )
-    include: list[str] = Field(default_factory=list, description="other experiments whose runs belong here")
+    include: list[Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$")]] = Field(
+        default_factory=list, description="names of other experiments in experiments/ whose runs belong here"
+    )
 
     @field_validator("sweep")
     @classmethod

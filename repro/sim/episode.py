@@ -124,7 +124,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None) 
         t0 = time.perf_counter()
         mujoco.mj_step(m, d, substeps)
         physics_time += time.perf_counter() - t0
-        if warnings.number[_UNSTABLE].any() or not math.isfinite(d.qpos[2]):
+        if (warnings.number.any() and warnings.number[_UNSTABLE].any()) or not math.isfinite(d.qpos[2]):
             status = "diverged"
             bad = [mujoco.mjtWarning(w).name for w in _UNSTABLE if warnings[w].number > 0]
             reason = f"simulation diverged at t={t + dt_ctrl:.3f} s ({', '.join(bad) or 'non-finite state'})"

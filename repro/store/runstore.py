@@ -1,7 +1,7 @@
 """The run store: DIR/<experiment>/<run_id>/{config.yaml, timeseries.parquet, summary.json, provenance.json}.
 
 run_id is a stable hash of the resolved run config and the code version of the simulation
-(repro/{config,model,control,sim}), so a finished run is found again and reused, and any change to the
+(repro/config/schema.py and repro/{model,control,sim}), so a finished run is found again and reused, and any change to the
 physics or control code yields new ids. A run folder is written in a temporary sibling and renamed
 into place: a run folder either is complete or does not exist.
 """
@@ -27,7 +27,10 @@ import repro
 from repro.config.schema import RunConfig
 
 PACKAGE_DIR = Path(repro.__file__).resolve().parent
-SIM_SOURCES = ("config", "model", "control", "sim")
+# What a run's result depends on besides its resolved config: the schema (derived values such as the
+# substeps and target speed) and the model, controller and loop code. Loading and sweep expansion
+# (config/files.py, config/experiment.py) produce the resolved config and are covered by it.
+SIM_SOURCES = ("config/schema.py", "model/*.py", "control/*.py", "sim/*.py")
 TMP_PREFIX = ".tmp-"
 CONFIG_FILE, TIMESERIES_FILE, SUMMARY_FILE, PROVENANCE_FILE = (
     "config.yaml", "timeseries.parquet", "summary.json", "provenance.json",
@@ -39,9 +42,9 @@ RECORDING_FILE = "recording.rrd"
 def code_version() -> str:
     """Hash of the simulation source files and the package version."""
     h = hashlib.sha256(repro.__version__.encode())
-    for sub in SIM_SOURCES:
-        for path in sorted((PACKAGE_DIR / sub).glob("*.py")):
-            h.update(path.name.encode())
+    for pattern in SIM_SOURCES:
+        for path in sorted(PACKAGE_DIR.glob(pattern)):
+            h.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:12]
 

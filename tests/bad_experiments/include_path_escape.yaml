@@ -1,0 +1,2 @@
+name: incesc
+include: [../../etc/passwd]
