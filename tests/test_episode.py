@@ -60,3 +60,23 @@ def test_trunk_height_and_feet_are_consistent_with_the_kinematics():
     # measured (site) and planned foot agree to a few cm in swing; the foot site never passes deep below ground
     assert (ts[[f"footw_{leg}_z_m" for leg in ("LF", "RF", "LH", "RH")]] > -0.01).all().all()
     assert ts.trunk_height_m.between(0.5, 0.75).all()
+
+
+@pytest.mark.parametrize("name", sorted(__import__("repro.control.controllers", fromlist=["CONTROLLERS"]).CONTROLLERS))
+def test_every_registered_controller_runs_and_reports_its_plan(name):
+    """One test over the registry: each controller walks 2 s on flat ground, and records a plan
+    exactly where its policies have one (swing: always; stance: the trajectory baseline only)."""
+    from repro.control.controllers import CONTROLLERS
+
+    assert set(CONTROLLERS) == {"proposed", "trajectory", "vmc_fixed_swing"}
+    r = run_episode(RunConfig.model_validate(SHORT | {"controller": {"name": name}}))
+    assert r.status == "ok", r.reason
+    ts = r.timeseries
+    for leg in ("LF", "RF", "LH", "RH"):
+        swing = ts[f"swing_{leg}"] == 1
+        planned = ts[f"plan_{leg}_x_m"].notna()
+        assert planned[swing].all()
+        assert planned[~swing].all() == (name == "trajectory")
+    uses_vmc = name != "trajectory"
+    assert ts.vmc_fz_n.notna().all() == uses_vmc
+    assert ts.vel_heading_x_mps[ts.t_s > 1.0].mean() > 0.2  # it walks forward
