@@ -53,6 +53,7 @@ def run_experiment(
     console = console or Console(stderr=True)
     store = RunStore(out)
     experiments = resolve_experiments(name, duration, seeds, sets)
+    store.prepare()
     planned: list[PlannedRun] = [run for exp in experiments for run in expand(exp)]
     for exp in experiments:
         store.clean_temporaries(exp.name)

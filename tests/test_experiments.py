@@ -203,3 +203,12 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert "failed: mini/" in res.output and "diverged" in res.output
     table = pd.read_csv(tmp_path / "runs" / "mini" / "summary.csv")
     assert sorted(table.status) == ["diverged", "ok"]
+
+
+def test_unwritable_output_folder_is_a_one_line_error(tmp_path):
+    not_a_dir = tmp_path / "file"
+    not_a_dir.write_text("")
+    res = runner.invoke(app, ["run", "flat-trot", "--out", str(not_a_dir), "--duration", "1", "--no-record"])
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: --out {not_a_dir}: cannot write the run store")

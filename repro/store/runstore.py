@@ -106,9 +106,23 @@ def _dist_version(name: str) -> str | None:
         return None
 
 
+class StoreError(ValueError):
+    """The run store cannot be used (one-line message)."""
+
+
 class RunStore:
     def __init__(self, root: Path):
         self.root = Path(root)
+
+    def prepare(self) -> None:
+        """Create the store folder and prove it is writable, before any run starts."""
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            probe = self.root / f"{TMP_PREFIX}probe-{os.getpid()}"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            raise StoreError(f"--out {self.root}: cannot write the run store ({exc.strerror or exc})") from None
 
     def run_dir(self, experiment: str, rid: str) -> Path:
         return self.root / experiment / rid
