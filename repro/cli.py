@@ -161,6 +161,8 @@ def report(
         result = build_report(runs_dir, out_dir)
     except ClaimError as exc:
         _fail(str(exc))
+    except OSError as exc:
+        _fail(f"--out {out_dir}: cannot write the report ({exc.strerror or exc})")
     out.print(f"wrote {result.report} ({len(result.figures)} figures, {len(result.written)} files in {out_dir})",
               highlight=False)
     for c in result.claims:

@@ -253,3 +253,15 @@ def test_min_rel_effect_makes_a_tiny_separated_difference_inconclusive(tmp_path)
     )
     [r] = evaluate_claims(load_claims(path), _synthetic())
     assert r.verdict == INCONCLUSIVE
+
+
+def test_report_into_an_unwritable_folder_is_a_one_line_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from repro.cli import app
+
+    (tmp_path / "runs").mkdir()
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = CliRunner().invoke(app, ["report", "--runs", str(tmp_path / "runs"), "--out", str(blocker)])
+    assert res.exit_code == 2 and res.output.strip().splitlines()[-1].startswith(f"error: --out {blocker}")
