@@ -4,11 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from repro.config.schema import GaitConfig, RunConfig, VMCGains
+from repro.config.schema import GaitConfig, RunConfig
 from repro.control import kinematics as kin
 from repro.control import vmc
 from repro.control.controllers import Leg
-from repro.control.gait import EPS, PAIRS, GaitScheduler
+from repro.control.gait import PAIRS, GaitScheduler
 from repro.model.robot import nominal_joint_angles, total_mass
 from repro.sim.episode import initial_state, make_physics
 

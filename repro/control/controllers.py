@@ -38,14 +38,6 @@ class Observation:
     q: list[float]  # 8 joint angles [rad]
     dq: list[float]  # 8 joint rates [rad/s]
 
-    @property
-    def cos_pitch(self) -> float:
-        return math.cos(self.pitch)
-
-    @property
-    def sin_pitch(self) -> float:
-        return math.sin(self.pitch)
-
 
 @dataclass(slots=True)
 class Command:
@@ -104,7 +96,7 @@ def _track_foot_frame(cmd: Command, obs: Observation, leg: Leg, i: int, h: float
                       x_f: float, z_f: float, dx_f: float, dz_f: float, kp: float, kd: float) -> None:  # fmt: skip
     """Foot-frame target -> hip frame (eq. 2) -> IK (eqs. 6-10) -> joint PD with J^-1 velocity feed-forward."""
     px, pz = kin.body_from_foot_frame(x_f, z_f, obs.pitch, h)
-    c, s = obs.cos_pitch, obs.sin_pitch
+    c, s = math.cos(obs.pitch), math.sin(obs.pitch)
     q_des = leg.ik(i, px, pz)
     dq_des = kin.damped_inverse_velocity(leg.jacobian(*q_des), c * dx_f - s * dz_f, s * dx_f + c * dz_f)
     _pd(cmd, obs, i, q_des, dq_des, kp, kd)

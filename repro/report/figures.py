@@ -114,7 +114,7 @@ def fig4_swing(data: RunsData, leg: str = "LF") -> FigureResult:
         ax_path = fig.add_subplot(gs[0, :])
         axes = {(r, c): fig.add_subplot(gs[r + 1, c]) for r in range(3) for c in range(2)}
         for i, s in enumerate(segs):
-            lab = (f"measured foot, {len(segs)} swings of {leg}", f"plan in the run (lift-off blend)") if i == 0 else (None, None)
+            lab = (f"measured foot, {len(segs)} swings of {leg}", "plan in the run (lift-off blend)") if i == 0 else (None, None)
             ax_path.plot(s["x"], s["z"], color="#1f5fbf", lw=0.7, alpha=0.45, label=lab[0])
             ax_path.plot(s["plan_x"], s["plan_z"], color="#7fb3e6", lw=0.7, ls=":", label=lab[1])
             axes[0, 0].plot(s["t"], s["x"], color="#1f5fbf", lw=0.7, alpha=0.45, label=lab[0])

@@ -41,46 +41,19 @@ def quat_to_rpy_array(q: np.ndarray) -> np.ndarray:
 
 
 class QuadrupedPhysics(mjcf.Physics):
+    """Named access to the quadruped: index arrays resolved once by name (`ids`); the loop reads the
+    raw arrays through them (repro.sim.episode.observe), tests and replays through these helpers."""
+
     @cached_property
     def ids(self) -> "_Ids":
         return _Ids(self.model.ptr)
 
-    # --- trunk (an ideal IMU) ---
-    def trunk_position(self) -> np.ndarray:
-        return self.data.qpos[0:3].copy()
-
-    def trunk_quat(self) -> np.ndarray:
-        return self.data.qpos[3:7].copy()
-
-    def trunk_rpy(self) -> tuple[float, float, float]:
-        return quat_to_rpy(self.data.qpos[3:7])
-
-    def trunk_velocity_world(self) -> np.ndarray:
-        return self.data.qvel[0:3].copy()
-
-    def trunk_angular_velocity_body(self) -> np.ndarray:
-        """A free joint's angular velocity is in the body frame: what a gyro reads."""
-        return self.data.qvel[3:6].copy()
-
-    # --- joints (encoders) ---
-    def joint_angles(self) -> np.ndarray:
-        return self.data.qpos[self.ids.qpos].reshape(4, 2)
-
-    def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self.ids.dof].reshape(4, 2)
-
     def set_joint_angles(self, q: np.ndarray) -> None:
         self.data.qpos[self.ids.qpos] = np.asarray(q).reshape(8)
 
-    # --- feet ---
     def foot_positions(self) -> np.ndarray:
         """(4, 3) world positions of the foot sites (kinematics must be current)."""
         return self.data.site_xpos[self.ids.foot_sites].copy()
-
-    def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """(4,) contact flags and (4, 3) ground force ON each foot, world axes (from the contact sensors)."""
-        found, force = contacts_from_sensors(self.data.sensordata[None, :], self.ids)
-        return found[0], force[0]
 
 
 class _Ids:
