@@ -38,12 +38,13 @@ def bare_physics(cfg: RunConfig, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def loop_overhead(cfg: RunConfig) -> dict[str, float]:
+def loop_overhead(cfg: RunConfig, backend: str | None = None) -> dict[str, float]:
     """One episode, timed in-loop: loop wall time / time inside mj_step (same contacts on both sides)."""
-    r = run_episode(cfg)
+    r = run_episode(cfg, backend=backend)
     n_ctrl = len(r.timeseries)
     return {
         "terrain": cfg.terrain.kind,
+        "backend": r.backend,
         "status": r.status,
         "sim_time_s": n_ctrl / cfg.physics.control_hz,
         "loop_s": r.loop_time_s,
@@ -164,7 +165,9 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
                     "mujoco": mujoco.__version__},  # fmt: skip
         "bare_mj_step_per_s": {"flat": bare_physics(flat, 2000 if quick else 20000),
                                "uneven": bare_physics(uneven, 2000 if quick else 20000)},  # fmt: skip
-        "loop": [loop_overhead(flat), loop_overhead(uneven)],
+        # the default step (C where built), then the Python reference it is bit-identical to
+        "loop": [loop_overhead(flat), loop_overhead(uneven), loop_overhead(flat, "python"),
+                 loop_overhead(uneven, "python")],
         "recording": recording_overhead(flat, 3 if quick else 6),
         "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
         "scaling": scaling(4 if quick else 40, 0.5 if quick else 20.0),

@@ -19,10 +19,10 @@ def _f(x: Any, digits: int = 3) -> str:
 def print_bench(r: dict[str, Any], console: Console) -> None:
     m = r["machine"]
     console.print(f"machine: {m['cpus']} cpus, {m['platform']}, python {m['python']}, mujoco {m['mujoco']}")
-    t = Table("terrain", "bare mj_step/s", "in-loop mj_step/s", "control steps/s", "real-time x",
+    t = Table("terrain", "control step", "bare mj_step/s", "in-loop mj_step/s", "control steps/s", "real-time x",
               "loop / mj_step", title="control loop (one episode each; ratio measured in that episode)")  # fmt: skip
     for row in r["loop"]:
-        t.add_row(row["terrain"], _f(r["bare_mj_step_per_s"][row["terrain"]]), _f(row["physics_steps_per_s"]),
+        t.add_row(row["terrain"], row["backend"], _f(r["bare_mj_step_per_s"][row["terrain"]]), _f(row["physics_steps_per_s"]),
                   _f(row["control_steps_per_s"]), _f(row["real_time_factor"]), _f(row["overhead_ratio"]))  # fmt: skip
     console.print(t)
     rec = r["recording"]

@@ -141,7 +141,7 @@ def test_vmc_holds_the_robot_up_in_simulation(stance):
     pair down with the other two legs held by joint PD off the ground."""
     from repro.control.controllers import Command, FixedSwing, VirtualModelStance
     from repro.control.gait import GaitState
-    from repro.sim.episode import observe
+    from repro.sim.steppers import observe
 
     cfg = RunConfig.model_validate({"controller": {"target_speed": 0.0}, "init": {"perturbation_deg": 0.0}})
     ph, terrain = make_physics(cfg)

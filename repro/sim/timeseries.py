@@ -49,33 +49,40 @@ def leg_cols(name: str, suffix: str = "") -> list[str]:
     return [f"{name}_{leg}{suffix}" for leg in LEG_NAMES]
 
 
-class RawLog:
-    """What the loop records per control step: raw simulator values and the controller's outputs.
+N_CONTROL = 29  # tau (before the actuator limit) 8, planned foot 8, phase 4, swing 4, wrench 5
 
-    Rows are appended as the Python lists the loop already has (cheaper than writing numpy rows one
-    by one) and become arrays once, after the episode."""
 
-    def __init__(self) -> None:
-        self.qpos: list[list[float]] = []  # state at time t (before the step)
-        self.qvel: list[list[float]] = []
-        self.sensordata: list[list[float]] = []  # foot contact sensors, from the last physics step
-        self.control: list[list[float]] = []  # tau (before the actuator limit), planned foot, phase, swing, wrench
+def control_row(cmd) -> list[float]:
+    """The controller's outputs as recorded per step (the C step writes the same layout)."""
+    g = cmd.gait
+    return [*cmd.tau, *cmd.planned_foot, *g.phase, *g.swing, *cmd.wrench]
 
-    def record(self, qpos: list[float], qvel: list[float], sensordata: list[float], cmd) -> None:
-        self.qpos.append(qpos)
-        self.qvel.append(qvel)
-        self.sensordata.append(sensordata)
-        g = cmd.gait
-        self.control.append([*cmd.tau, *cmd.planned_foot, *g.phase, *g.swing, *cmd.wrench])
+
+class StepLog:
+    """What the loop records per control step, one preallocated row per step: the raw state at time t
+    (before the step), the foot contact sensors from the last physics step, the controller's outputs.
+
+    Columns become the timeseries once, after the episode (`build_timeseries`)."""
+
+    def __init__(self, n_rows: int, nq: int, nv: int, nsensor: int) -> None:
+        self.nq, self.nv, self.nsensor = nq, nv, nsensor
+        self.buffer = np.full((n_rows, nq + nv + nsensor + N_CONTROL), np.nan)
+        self.n = 0  # rows recorded; the episode loop sets it
+
+    def write(self, k: int, qpos: list[float], qvel: list[float], sensordata: list[float], control: list[float]) -> None:
+        self.buffer[k] = qpos + qvel + sensordata + control
 
     def __len__(self) -> int:
-        return len(self.qpos)
+        return self.n
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        return tuple(np.array(x, dtype=float) for x in (self.qpos, self.qvel, self.sensordata, self.control))
+        """(qpos, qvel, sensordata, control) of the recorded rows."""
+        rows = self.buffer[: self.n]
+        a, b, c = self.nq, self.nq + self.nv, self.nq + self.nv + self.nsensor
+        return rows[:, :a], rows[:, a:b], rows[:, b:c], rows[:, c:]
 
 
-def build_timeseries(log: RawLog, physics, terrain, cfg) -> pd.DataFrame:
+def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
     """Derive every column of the layout above from the raw log (vectorised, after the episode).
 
     Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics.

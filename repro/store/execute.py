@@ -68,7 +68,9 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
             os.close(fd)
             write_recording(result, summary, Path(tmp))
             extra[RECORDING_FILE] = Path(tmp)
-        store.write_run(experiment, cfg, result.timeseries, summary, provenance(started), extra)
+        # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
+        prov = provenance(started) | {"control_backend": result.backend}
+        store.write_run(experiment, cfg, result.timeseries, summary, prov, extra)
         return summary
     except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
         return {

@@ -30,7 +30,7 @@ PACKAGE_DIR = Path(repro.__file__).resolve().parent
 # What a run's result depends on besides its resolved config: the schema (derived values such as the
 # substeps and target speed) and the model, controller and loop code. Loading and sweep expansion
 # (config/files.py, config/experiment.py) produce the resolved config and are covered by it.
-SIM_SOURCES = ("config/schema.py", "model/*.py", "control/*.py", "sim/*.py")
+SIM_SOURCES = ("config/schema.py", "model/*.py", "control/*.py", "control/*.c", "sim/*.py")
 TMP_PREFIX = ".tmp-"
 CONFIG_FILE, TIMESERIES_FILE, SUMMARY_FILE, PROVENANCE_FILE = (
     "config.yaml", "timeseries.parquet", "summary.json", "provenance.json",
