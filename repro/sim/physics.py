@@ -42,7 +42,7 @@ def quat_to_rpy_array(q: np.ndarray) -> np.ndarray:
 
 class QuadrupedPhysics(mjcf.Physics):
     """Named access to the quadruped: index arrays resolved once by name (`ids`); the loop reads the
-    raw arrays through them (repro.sim.episode.observe), tests and replays through these helpers."""
+    raw arrays through them (repro.sim.steppers: observe and its C twin), tests and replays through these helpers."""
 
     @cached_property
     def ids(self) -> "_Ids":
