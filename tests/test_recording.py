@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -61,16 +62,22 @@ def _column(store, entity: str, component: str) -> tuple[np.ndarray, list]:
 
 def test_expected_entities_exist(store) -> None:
     summary = store.summary()
-    geoms = ["trunk"] + [f"{leg}_{part}" for leg in LEG_NAMES for part in ("thigh", "shin", "foot")]
     expected = (
-        [f"/{rec.ROBOT}/{g}" for g in geoms]
-        + [f"/{rec.TERRAIN}/ground", f"/{rec.FEET_PLANNED}", f"/{rec.FEET_MEASURED}", f"/{rec.FEET_PLANNED_PATH}"]
-        + [f"/{rec.FEET_MEASURED_PATH}", f"/{rec.CONTACT_FORCES}", f"/{rec.VMC_FORCE}", f"/{rec.VMC_TORQUE}"]
+        [f"/{rec.ROBOT}", f"/{rec.TERRAIN}/ground", f"/{rec.FEET_PLANNED}", f"/{rec.FEET_MEASURED}"]
+        + [f"/{rec.FEET_PLANNED_PATH}", f"/{rec.FEET_MEASURED_PATH}", f"/{rec.CONTACT_FORCES}", f"/{rec.VMC_WRENCH}"]
         + [f"/{rec.plot_path(g)}" for g in rec.PLOT_GROUPS]
         + ["/__properties/config", "/__properties/summary", "/__properties/provenance"]
     )
     missing = [p for p in expected if f"{p} rows=" not in summary]
     assert not missing
+    # Every robot geom is an instance of the robot entity, named by its label.
+    geoms = ["trunk"] + [f"{leg}_{part}" for leg in LEG_NAMES for part in ("thigh", "shin", "foot")]
+    labels = [
+        *_static(store, f"/{rec.ROBOT}", "Boxes3D:labels"),
+        *_static(store, f"/{rec.ROBOT}", "Capsules3D:labels"),
+        *_static(store, f"/{rec.ROBOT}", "Cylinders3D:labels"),
+    ]
+    assert sorted(name for row in labels for name in row) == sorted(geoms)
 
 
 def _static(store, entity: str, component: str) -> list:
@@ -91,10 +98,6 @@ def test_plots_equal_timeseries(store, ts: pd.DataFrame) -> None:
         entity, i = rec.plot_series(col)
         _, values = _column(store, f"/{entity}", "Scalars:scalars")
         np.testing.assert_array_equal(np.array(values, dtype=float)[:, i], ts[col].to_numpy(dtype=float), err_msg=col)
-    for deg, rad in rec.DEG_COLUMNS.items():
-        entity, i = rec.plot_series(deg)
-        _, values = _column(store, f"/{entity}", "Scalars:scalars")
-        np.testing.assert_allclose(np.array(values)[:, i], np.degrees(ts[rad]), err_msg=deg)
 
 
 def test_blueprint_shows_recorded_plots() -> None:
@@ -107,6 +110,21 @@ def test_blueprint_shows_recorded_plots() -> None:
     shown = {str(c) for v in all_views if isinstance(v, rr.blueprint.TimeSeriesView) for c in v.contents}
     assert {rec.plot_path("attitude"), rec.plot_path("velocity"), rec.plot_path("joints/q")} <= shown
     assert shown <= {rec.plot_path(g) for g in rec.PLOT_GROUPS}
+
+
+def test_blueprint_in_recording(run_dir: Path, tmp_path: Path) -> None:
+    # The recording's default blueprint (sent from a cache) is what logging default_blueprint() gives.
+    def layout(path: Path) -> list[str]:
+        reader = rr.chunk.RrdReader(path)
+        (bp,) = reader.blueprints()
+        store = reader.store(store=bp)
+        lines = store.summary().replace(", 'log_time'", "").replace("'log_time', ", "").splitlines()
+        return sorted(re.sub(r"[0-9a-f]{8}-[0-9a-f-]{27}", "<id>", line) for line in lines)
+
+    stream = rr.RecordingStream(rec.APPLICATION_ID, recording_id="blueprint-test", send_properties=False)
+    stream.save(tmp_path / "reference.rrd", default_blueprint=rec.default_blueprint())
+    stream.disconnect()
+    assert layout(run_dir / RECORDING_FILE) == layout(tmp_path / "reference.rrd")
 
 
 def test_numpy_kinematics_equals_mujoco(ts: pd.DataFrame) -> None:
@@ -134,32 +152,90 @@ def test_numpy_kinematics_equals_mujoco(ts: pd.DataFrame) -> None:
 
 
 def test_geom_poses_replay_the_recorded_state(store, ts: pd.DataFrame) -> None:
-    # Trunk: translation and orientation (xyzw) are the recorded free joint.
-    times, trans = _column(store, f"/{rec.ROBOT}/trunk", "Transform3D:translation")
+    # Trunk: the robot entity's transform, translation and orientation (xyzw), is the recorded free joint.
+    times, trans = _column(store, f"/{rec.ROBOT}", "Transform3D:translation")
     assert len(times) == len(ts)
     np.testing.assert_allclose(np.array(trans)[:, 0], ts[["trunk_x_m", "trunk_y_m", "trunk_z_m"]], atol=1e-6)
-    _, quat = _column(store, f"/{rec.ROBOT}/trunk", "Transform3D:quaternion")
+    _, quat = _column(store, f"/{rec.ROBOT}", "Transform3D:quaternion")
     q = np.array(quat)[:, 0]
     q_ts = ts[["trunk_qx", "trunk_qy", "trunk_qz", "trunk_qw"]].to_numpy()
     np.testing.assert_allclose(np.abs(np.sum(q * q_ts, axis=1)), 1.0, atol=1e-5)
+    # Legs and feet: every geom at every step is the replayed geom, in trunk axes (the entity's frame).
+    robot = rec.robot_replay(CFG.robot)
+    qpos = robot.qpos(ts)
+    qpos[:, robot.free_qpos : robot.free_qpos + 7] = [0, 0, 0, 1, 0, 0, 0]  # the trunk frame
+    legs = [g for g in robot.groups if g.archetype == "Capsules3D"][0]
+    pos, quat = rec.geom_poses(robot.model, qpos, legs.geoms)
+    half = robot.model.geom_size[legs.geoms, 1]
+    axis = np.stack([2 * (quat[..., 1] * quat[..., 3] + quat[..., 0] * quat[..., 2]),
+                     2 * (quat[..., 2] * quat[..., 3] - quat[..., 0] * quat[..., 1]),
+                     1 - 2 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)], axis=-1)  # local z in the trunk frame  # fmt: skip
+    times, start = _column(store, f"/{rec.ROBOT}", "Capsules3D:translations")
+    assert len(times) == len(ts) and np.array(start).shape == (len(ts), len(legs.geoms), 3)
+    np.testing.assert_allclose(np.array(start), pos - half[:, None] * axis, atol=1e-5)  # a Rerun capsule's start
+    _, xyzw = _column(store, f"/{rec.ROBOT}", "Capsules3D:quaternions")
+    np.testing.assert_allclose(np.abs(np.sum(np.array(xyzw) * quat[..., [1, 2, 3, 0]], axis=-1)), 1.0, atol=1e-5)
     # Feet: the replayed foot geoms sit on the foot sites the episode measured (same point of the shin).
-    for leg in LEG_NAMES:
-        _, foot = _column(store, f"/{rec.ROBOT}/{leg}_foot", "Transform3D:translation")
+    # A foot cylinder turns about its own axis only (the hinges' axis): one rotation for every step.
+    _, feet = _column(store, f"/{rec.FEET_MEASURED}", "Cylinders3D:centers")
+    trunk = ts[["trunk_x_m", "trunk_y_m", "trunk_z_m"]].to_numpy()
+    world = trunk[:, None] + _rotate(q_ts[:, [3, 0, 1, 2]], np.array(feet))
+    for i, leg in enumerate(LEG_NAMES):
         footw = ts[[f"footw_{leg}_x_m", f"footw_{leg}_y_m", f"footw_{leg}_z_m"]].to_numpy()
-        np.testing.assert_allclose(np.array(foot)[:, 0], footw, atol=1e-5, err_msg=leg)
+        np.testing.assert_allclose(world[:, i], footw, atol=1e-5, err_msg=leg)
+    (foot_quat,) = _static(store, f"/{rec.FEET_MEASURED}", "Cylinders3D:quaternions")
+    feet_group = [g for g in robot.groups if g.archetype == "Cylinders3D"][0]
+    _, foot_q = rec.geom_poses(robot.model, qpos, feet_group.geoms)
+    z = np.array([0.0, 0.0, 1.0])
+    static_axis = _rotate(np.array(foot_quat)[:, [3, 0, 1, 2]], z)
+    np.testing.assert_allclose(np.broadcast_to(static_axis, foot_q.shape[:-1] + (3,)), _rotate(foot_q, z), atol=1e-9)
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by wxyz quaternions q (..., 4) (numpy broadcasting)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, u = q[..., :1], q[..., 1:]
+    if u.ndim < np.ndim(v):
+        w, u = w[..., None, :], u[..., None, :]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _per_leg(store, entity: str, component: str, n_legs: int, missing: float = 0.0) -> np.ndarray:
+    """(n, legs, 3) of an entity whose rows list some legs (its class ids), `missing` for the others."""
+    _, values = _column(store, entity, component)
+    _, legs = _column(store, entity, component.split(":")[0] + ":class_ids")
+    out = np.full((len(values), n_legs, 3), missing)
+    for k, (row, ids) in enumerate(zip(values, legs)):
+        out[k, ids] = row
+    return out
 
 
 def test_feet_and_forces_per_step(store, ts: pd.DataFrame) -> None:
-    _, measured = _column(store, f"/{rec.FEET_MEASURED}", "Points3D:positions")
-    assert len(measured) == len(ts)
-    lf = np.array([row[0] for row in measured])
-    np.testing.assert_allclose(lf, ts[["footw_LF_x_m", "footw_LF_y_m", "footw_LF_z_m"]], atol=1e-5)
     _, planned = _column(store, f"/{rec.FEET_PLANNED}", "Points3D:positions")
     n_plan = [len(row) for row in planned]
     assert n_plan == list(np.isfinite(ts[[f"plan_{leg}_x_m" for leg in LEG_NAMES]]).sum(axis=1))
-    _, vectors = _column(store, f"/{rec.CONTACT_FORCES}", "Arrows3D:vectors")
-    fz = np.array(vectors)[:, :, 2] / rec.FORCE_SCALE_M_PER_N
-    np.testing.assert_allclose(fz, ts[[f"force_{leg}_z_n" for leg in LEG_NAMES]], rtol=1e-5, atol=1e-2)
+    planned = _per_leg(store, f"/{rec.FEET_PLANNED}", "Points3D:positions", 4, np.nan)
+    assert (np.isfinite(planned[..., 0]) == np.isfinite(ts[[f"plan_{leg}_x_m" for leg in LEG_NAMES]])).all().all()
+    # Ground forces: an arrow at each foot with a force (none where it is zero), in world axes.
+    force = _per_leg(store, f"/{rec.CONTACT_FORCES}", "Arrows3D:vectors", 4) / rec.FORCE_SCALE_M_PER_N
+    for i, leg in enumerate(LEG_NAMES):
+        f_ts = ts[[f"force_{leg}_x_n", f"force_{leg}_y_n", f"force_{leg}_z_n"]].to_numpy()
+        np.testing.assert_allclose(force[:, i], f_ts, rtol=1e-5, atol=1e-2, err_msg=leg)
+    origins = _per_leg(store, f"/{rec.CONTACT_FORCES}", "Arrows3D:origins", 4, np.nan)
+    on = np.isfinite(origins[..., 0])
+    footw = np.stack([ts[[f"footw_{leg}_x_m", f"footw_{leg}_y_m", f"footw_{leg}_z_m"]] for leg in LEG_NAMES], axis=1)
+    np.testing.assert_allclose(origins[on], footw[on], atol=1e-5)
+    # The virtual wrench (eq. 23) in trunk axes: class 0 the force (fx, 0, fz), class 1 the torque.
+    wrench = _per_leg(store, f"/{rec.VMC_WRENCH}", "Arrows3D:vectors", 2, np.nan)
+    force, torque = wrench[:, 0] / rec.FORCE_SCALE_M_PER_N, wrench[:, 1] / rec.TORQUE_SCALE_M_PER_NM
+    np.testing.assert_allclose(force[:, [0, 2]], ts[["vmc_fx_n", "vmc_fz_n"]], rtol=1e-5, atol=1e-2)
+    np.testing.assert_allclose(torque, ts[["vmc_tx_nm", "vmc_ty_nm", "vmc_tz_nm"]], rtol=1e-5, atol=1e-3)
+    # The foot paths: the measured one per leg over the whole run, every planned swing beside it.
+    (measured,) = _static(store, f"/{rec.FEET_MEASURED_PATH}", "LineStrips3D:strips")
+    assert len(measured) == 4 and all(len(strip) == len(ts) for strip in measured)
+    (swings,) = _static(store, f"/{rec.FEET_PLANNED_PATH}", "LineStrips3D:strips")
+    assert sum(len(strip) for strip in swings) <= np.isfinite(planned[..., 0]).sum() and len(swings) > 0
 
 
 def test_rrd_verify(run_dir: Path) -> None:

@@ -1,12 +1,17 @@
-"""The 3D part of a recording: the ground (checkered plane, height-field mesh), the robot's geoms at
-their replayed poses, the planned and measured feet, and the contact forces and virtual wrench as arrows.
+"""The 3D part of a recording besides the robot (`replay`): the ground (checkered plane, height-field
+mesh), the planned feet and the foot paths, and the contact forces and virtual wrench as arrows.
+
+Static parts go into static batches (`series._StaticBatch`); what is the same in every run (styles,
+annotation contexts) is built once per process, the ground meshes once per terrain (and path bounds).
 """
 
 from __future__ import annotations
 
+import functools
 from collections import OrderedDict
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 from dm_control import mjcf
 
@@ -14,19 +19,18 @@ from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import hip_offsets
 from repro.model.terrain import GROUND_RGBA, TerrainSurface, add_terrain
-from repro.record.replay import RobotReplay, _rotate, geom_poses
-from repro.record.series import _LEG_RGB, _Columns, _TemporalBatch
+from repro.record.replay import ROBOT, _rotate
+from repro.record.series import _LEG_RGB, _Columns, _component, _static_chunks, _StaticBatch, _TemporalBatch
 
 # Entity paths.
 WORLD = "world"
 TERRAIN = "world/terrain"
 FEET_PLANNED = "world/feet/planned"  # the cycloid swing target of each swinging leg, per step
-FEET_MEASURED = "world/feet/measured"  # the foot sites, per step
+FEET_MEASURED = ROBOT  # the measured feet per step are the robot's foot geoms (at the foot sites)
 FEET_PLANNED_PATH = "world/feet/planned_path"  # static: every planned swing, one strip each
 FEET_MEASURED_PATH = "world/feet/measured_path"  # static: the whole foot path, one strip per leg
-CONTACT_FORCES = "world/forces/contact"
-VMC_FORCE = "world/forces/vmc_force"
-VMC_TORQUE = "world/forces/vmc_torque"
+CONTACT_FORCES = "world/forces/contact"  # ground force on each foot, at the foot, world axes
+VMC_WRENCH = f"{ROBOT}/vmc_wrench"  # virtual force and torque (eq. 23), trunk axes: class 0 and 1
 
 # Arrow scales: contact forces of a 91 kg robot are ~450 N per stance foot -> ~0.45 m arrows.
 FORCE_SCALE_M_PER_N = 0.001
@@ -34,37 +38,47 @@ TORQUE_SCALE_M_PER_NM = 0.01
 CHECKER_TILE_M = 0.5  # ground tiles (motion cue on flat ground)
 GROUND_MARGIN_M = 3.0  # ground drawn this far around the trunk's path
 
+_LEG_COLORS = np.array([_LEG_RGB[leg] for leg in LEG_NAMES], dtype=np.uint8)
+_PALE = (0.5 * _LEG_COLORS + 127).astype(np.uint8)  # planned feet and swings
+_TERRAINS: OrderedDict[str, tuple[TerrainSurface, tuple]] = OrderedDict()  # the last few grounds (sweeps repeat them)
 
-_TERRAINS: OrderedDict[str, TerrainSurface] = OrderedDict()  # the last few grounds (sweeps repeat them)
 
-
-def _terrain_surface(cfg: RunConfig) -> TerrainSurface:
-    """The episode's ground, as the scene builds it (into a throwaway MJCF root: nothing is compiled)."""
+def _terrain_surface(cfg: RunConfig) -> tuple[TerrainSurface, tuple]:
+    """The episode's ground as the scene builds it (into a throwaway MJCF root: nothing is compiled),
+    with the static columns of its height-field mesh (none on flat ground)."""
     seed = 0 if cfg.terrain.kind == "flat" else cfg.terrain_seed  # flat ground has no seed
     key = f"{cfg.terrain.model_dump_json()}/{seed}"
     if key not in _TERRAINS:
-        _TERRAINS[key] = add_terrain(mjcf.RootElement(), cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
+        terrain = add_terrain(mjcf.RootElement(), cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
+        mesh = _StaticBatch()
+        if terrain.heights is not None:
+            mesh.add(f"{TERRAIN}/hfield", _height_mesh(terrain))
+        _TERRAINS[key] = terrain, tuple(mesh.columns)
         while len(_TERRAINS) > 4:
             _TERRAINS.popitem(last=False)
     _TERRAINS.move_to_end(key)
     return _TERRAINS[key]
 
 
-def _log_terrain(rec: rr.RecordingStream, terrain: TerrainSurface, ts: _Columns) -> None:
+def log_terrain(static: _StaticBatch, cfg: RunConfig, ts: _Columns) -> None:
     """Static ground: a checkered plane around the path, and the uneven patch as a height mesh."""
+    terrain, mesh = _terrain_surface(cfg)
     x, y = ts["trunk_x_m"], ts["trunk_y_m"]
     lo = np.floor((np.array([x.min(), y.min()]) - GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M
     hi = np.ceil((np.array([x.max(), y.max()]) + GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M
     if terrain.heights is None:
-        rec.log(f"{TERRAIN}/ground", _checker_mesh(lo, hi, terrain.plane_height), static=True)
+        static.extend(_checker_mesh(tuple(lo), tuple(hi), terrain.plane_height))
         return
-    rec.log(f"{TERRAIN}/hfield", _height_mesh(terrain), static=True)
+    static.extend(mesh)
     inside = (np.abs(np.r_[lo, hi]) <= 0.5 * np.r_[terrain.size_x, terrain.size_y, terrain.size_x, terrain.size_y]).all()
     if not inside:  # the robot reaches the plane around the patch
-        rec.log(f"{TERRAIN}/ground", _checker_mesh(lo, hi, terrain.plane_height - 1e-3), static=True)
+        static.extend(_checker_mesh(tuple(lo), tuple(hi), terrain.plane_height - 1e-3))
 
 
-def _checker_mesh(lo: np.ndarray, hi: np.ndarray, z: float) -> rr.Mesh3D:
+@functools.lru_cache(maxsize=16)
+def _checker_mesh(lo: tuple[float, float], hi: tuple[float, float], z: float) -> tuple:
+    """The ground's static columns: tiles on whole multiples of the tile size, so runs often share them."""
+    lo, hi = np.array(lo), np.array(hi)
     nx, ny = np.round((hi - lo) / CHECKER_TILE_M).astype(int)
     i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     i, j = i.ravel(), j.ravel()
@@ -75,8 +89,10 @@ def _checker_mesh(lo: np.ndarray, hi: np.ndarray, z: float) -> rr.Mesh3D:
     tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
     dark = ((i + j) % 2 == 0)[:, None].repeat(4, axis=1).ravel()
     colors = np.where(dark[:, None], [95, 90, 82], [130, 124, 114]).astype(np.uint8)
-    return rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_colors=colors,
-                     vertex_normals=np.tile([0.0, 0.0, 1.0], (len(verts), 1)))  # fmt: skip
+    ground = _StaticBatch()
+    ground.add(f"{TERRAIN}/ground", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_colors=colors,
+                                               vertex_normals=np.tile([0.0, 0.0, 1.0], (len(verts), 1))))  # fmt: skip
+    return tuple(ground.columns)
 
 
 def _height_mesh(terrain: TerrainSurface) -> rr.Mesh3D:
@@ -98,57 +114,48 @@ def _height_mesh(terrain: TerrainSurface) -> rr.Mesh3D:
     colors = np.clip(np.array(GROUND_RGBA[:3]) * 255 * shade, 0, 255).astype(np.uint8)
     return rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_normals=normals, vertex_colors=colors)
 
-def _log_robot(rec: rr.RecordingStream, robot: RobotReplay, ts: _Columns, times: _TemporalBatch) -> None:
-    """Static shape per geom, plus one Transform3D column per geom from the replayed kinematics."""
-    pos, quat = geom_poses(robot.model, robot.qpos(ts), robot.geoms)
-    pos = pos.astype(np.float32)  # Rerun stores translations and quaternions as float32
-    quat = quat[..., [1, 2, 3, 0]].astype(np.float32)  # xyzw
-    for gi, (entity, shape) in enumerate(zip(robot.entities, robot.shapes)):
-        rec.log(entity, shape, static=True)
-        times.add(entity, "Transform3D", "translation", pos[:, gi])
-        times.add(entity, "Transform3D", "quaternion", quat[:, gi])
 
+def log_feet(static: _StaticBatch, times: _TemporalBatch, cfg: RunConfig, ts: _Columns) -> None:
+    """Planned (cycloid) feet per step, and the planned and measured foot paths as static strips.
 
-def _hip_to_world(ts: _Columns, hips: np.ndarray, leg: int, x: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Hip-frame (x, z) of one leg -> world points: p = trunk + R (hip + [x, 0, z]) (pitch-only legs)."""
-    local = hips[leg] + np.stack([x, np.zeros_like(x), z], axis=1)
-    return ts["trunk_x_m", "trunk_y_m", "trunk_z_m"] + _rotate(ts["trunk_qw", "trunk_qx", "trunk_qy", "trunk_qz"], local)
-
-
-def _log_feet(rec: rr.RecordingStream, cfg, ts: _Columns, times: _TemporalBatch) -> None:
-    """Planned (cycloid) and measured feet: the current points per step, the whole paths as static strips.
-
-    One entity per kind holding the four legs (colored per leg), not one per leg: every entity costs
-    a send call and a row-id column, and the feet are always looked at together.
+    The measured foot per step is the robot's foot geom (FEET_MEASURED). The planned feet of the four
+    legs are one entity, colored by class id (leg): a row lists only the legs with a plan.
     """
-    hips = hip_offsets(cfg.robot)
-    planned = np.stack(
-        [_hip_to_world(ts, hips, i, ts[f"plan_{l}_x_m"], ts[f"plan_{l}_z_m"]) for i, l in enumerate(LEG_NAMES)], axis=1
-    )  # (n, 4, 3); NaN where a leg has no plan (VMC stance)
-    measured = _feet(ts)
-    has_plan = np.isfinite(planned).all(axis=2)
-    colors = np.array([_LEG_RGB[l] for l in LEG_NAMES], dtype=np.uint8)
-    pale = (0.5 * colors + 127).astype(np.uint8)
+    px = ts[tuple(f"plan_{l}_x_m" for l in LEG_NAMES)]
+    pz = ts[tuple(f"plan_{l}_z_m" for l in LEG_NAMES)]
+    has_plan = np.isfinite(px) & np.isfinite(pz)  # (n, 4): no plan in VMC stance
+    rows, legs = np.nonzero(has_plan)  # row by row, as the instances are listed
+    # Hip-frame (x, z) -> world: p = trunk + R (hip + [x, 0, z]) (pitch-only legs), planned rows only.
+    local = hip_offsets(cfg.robot)[legs] + np.stack([px[rows, legs], np.zeros(len(rows)), pz[rows, legs]], 1)
+    trunk = ts["trunk_x_m", "trunk_y_m", "trunk_z_m", "trunk_qw", "trunk_qx", "trunk_qy", "trunk_qz"][rows]
+    planned = trunk[:, :3] + _rotate(trunk[:, 3:], local)
+    per_row = has_plan.sum(1)
+    times.add(FEET_PLANNED, "Points3D", "positions", planned, per_row)
+    times.add(FEET_PLANNED, "Points3D", "class_ids", legs, per_row)
 
-    rec.log(FEET_MEASURED, rr.Points3D.from_fields(colors=colors, radii=[0.02]), static=True)
-    times.add(FEET_MEASURED, "Points3D", "positions", measured.reshape(-1, 3))
-    # Rows list only the legs with a plan, so per-instance colors would shift: color by class id (leg).
-    rec.log(FEET_PLANNED, rr.AnnotationContext([(i, l, tuple(pale[i])) for i, l in enumerate(LEG_NAMES)]), static=True)
-    rec.log(FEET_PLANNED, rr.Points3D.from_fields(radii=[0.02]), static=True)
-    legs = np.broadcast_to(np.arange(4, dtype=np.uint16), has_plan.shape)
-    times.add(FEET_PLANNED, "Points3D", "positions", planned[has_plan], has_plan.sum(1))
-    times.add(FEET_PLANNED, "Points3D", "class_ids", legs[has_plan], has_plan.sum(1))
+    # Every planned swing as one strip, leg after leg: the runs of planned rows (single rows dropped).
+    keep = has_plan & (np.r_[has_plan[1:], [[False] * 4]] | np.r_[[[False] * 4], has_plan[:-1]])
+    runs = [np.flatnonzero(np.diff(np.r_[0, keep[:, i].astype(np.int8), 0])) for i in range(4)]
+    lengths = [r[1::2] - r[::2] for r in runs]
+    static.extend(_path_styles())  # in the paths' own chunks (each chunk costs the file sink)
+    if sum(len(n) for n in lengths):
+        kept = keep[rows, legs]
+        points = np.concatenate([planned[kept & (legs == i)] for i in range(4)])  # each leg's in time order
+        colors = np.repeat(_PALE, [len(n) for n in lengths], axis=0)
+        static.add(FEET_PLANNED_PATH, rr.LineStrips3D.from_fields(colors=colors))
+        _add_strips(static, FEET_PLANNED_PATH, points, np.concatenate(lengths))
+    _add_strips(static, FEET_MEASURED_PATH, np.swapaxes(_feet(ts), 0, 1).reshape(-1, 3), np.full(4, len(ts)))
 
-    strips, strip_colors = [], []
-    for i in range(4):
-        for s in _runs(has_plan[:, i]):
-            if s.stop - s.start > 1:
-                strips.append(planned[s, i].astype(np.float32))
-                strip_colors.append(pale[i])
-    if strips:
-        rec.log(FEET_PLANNED_PATH, rr.LineStrips3D(strips, colors=strip_colors, radii=[0.004]), static=True)
-    rec.log(FEET_MEASURED_PATH, rr.LineStrips3D(list(np.swapaxes(measured, 0, 1).astype(np.float32)), colors=colors,
-                                                radii=[0.003]), static=True)  # fmt: skip
+
+def _add_strips(static: _StaticBatch, entity: str, points: np.ndarray, lengths: np.ndarray) -> None:
+    """LineStrips3D strips from their points end to end (p, 3) and the number of points of each."""
+    meta, column_type = _component("LineStrips3D", "strips")
+    strip_type = column_type.value_type  # a strip: list<[f32; 3]>
+    flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).ravel())
+    offsets = np.zeros(len(lengths) + 1, dtype=np.int32)
+    np.cumsum(lengths, out=offsets[1:])
+    items = pa.FixedSizeListArray.from_arrays(flat, type=strip_type.value_type)
+    static.add_array(entity, meta, pa.ListArray.from_arrays(pa.array(offsets), items, type=strip_type))
 
 
 def _feet(ts: _Columns) -> np.ndarray:
@@ -156,32 +163,44 @@ def _feet(ts: _Columns) -> np.ndarray:
     return np.stack([ts[f"footw_{l}_x_m", f"footw_{l}_y_m", f"footw_{l}_z_m"] for l in LEG_NAMES], axis=1)
 
 
-def _runs(mask: np.ndarray) -> list[slice]:
-    """Maximal runs of True in a boolean array, as slices."""
-    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
-    return [slice(a, b) for a, b in zip(edges[::2], edges[1::2])]
-
-
-def _log_forces(rec: rr.RecordingStream, ts: _Columns, times: _TemporalBatch) -> None:
-    """Ground forces at the feet and the virtual wrench of eq. 23 at the trunk, as arrows."""
-    n = len(ts)
-    feet = _feet(ts)
+def log_forces(times: _TemporalBatch, ts: _Columns) -> None:
+    """Ground forces at the feet (world axes), and the virtual wrench of eq. 23 on the trunk (trunk axes)."""
+    # Only the feet with a force (about half): a zero arrow draws nothing. Colored by class id (leg).
     force = np.stack([ts[f"force_{l}_x_n", f"force_{l}_y_n", f"force_{l}_z_n"] for l in LEG_NAMES], axis=1)
-    colors = np.array([_LEG_RGB[l] for l in LEG_NAMES], dtype=np.uint8)
-    rec.log(CONTACT_FORCES, rr.Arrows3D.from_fields(colors=colors, radii=[0.008]), static=True)
-    times.add(CONTACT_FORCES, "Arrows3D", "origins", feet.reshape(-1, 3))
-    times.add(CONTACT_FORCES, "Arrows3D", "vectors", FORCE_SCALE_M_PER_N * force.reshape(-1, 3))
+    on = (force != 0).any(axis=2)
+    per_row = on.sum(1)
+    times.add(CONTACT_FORCES, "Arrows3D", "origins", _feet(ts)[on], per_row)
+    times.add(CONTACT_FORCES, "Arrows3D", "vectors", FORCE_SCALE_M_PER_N * force[on], per_row)
+    times.add(CONTACT_FORCES, "Arrows3D", "class_ids", np.nonzero(on)[1], per_row)
 
-    # The wrench is in the trunk frame (x forward, z up); NaN for the trajectory controller -> no arrow.
-    quat = ts["trunk_qw", "trunk_qx", "trunk_qy", "trunk_qz"]
-    trunk = ts["trunk_x_m", "trunk_y_m", "trunk_z_m"]
-    f_body = np.stack([ts["vmc_fx_n"], np.zeros(n), ts["vmc_fz_n"]], axis=1)
-    t_body = ts["vmc_tx_nm", "vmc_ty_nm", "vmc_tz_nm"]
-    for entity, body, scale, rgb in (
-        (VMC_FORCE, f_body, FORCE_SCALE_M_PER_N, (250, 250, 250)),
-        (VMC_TORQUE, t_body, TORQUE_SCALE_M_PER_NM, (200, 80, 220)),
-    ):
-        ok = np.isfinite(body).all(axis=1)
-        rec.log(entity, rr.Arrows3D.from_fields(colors=[rgb], radii=[0.012]), static=True)
-        times.add(entity, "Arrows3D", "origins", trunk[ok], ok)
-        times.add(entity, "Arrows3D", "vectors", scale * _rotate(quat[ok], body[ok]), ok)
+    # Drawn in the trunk entity's frame: no rotation here. NaN for the trajectory controller -> no arrow.
+    n = len(ts)
+    wrench = np.stack([np.stack([ts["vmc_fx_n"], np.zeros(n), ts["vmc_fz_n"]], axis=1) * FORCE_SCALE_M_PER_N,
+                       ts["vmc_tx_nm", "vmc_ty_nm", "vmc_tz_nm"] * TORQUE_SCALE_M_PER_NM], axis=1)  # fmt: skip
+    ok = np.isfinite(wrench).all(axis=2)  # (n, 2): force, torque
+    times.add(VMC_WRENCH, "Arrows3D", "vectors", wrench[ok], ok.sum(1))
+    times.add(VMC_WRENCH, "Arrows3D", "class_ids", np.nonzero(ok)[1], ok.sum(1))
+
+
+@functools.cache
+def _path_styles() -> tuple[tuple[pa.Field, pa.Array], ...]:
+    """The static columns of the foot paths' styles (the same in every run)."""
+    static = _StaticBatch()
+    static.add(FEET_PLANNED_PATH, rr.LineStrips3D.from_fields(radii=[0.004]))
+    static.add(FEET_MEASURED_PATH, rr.LineStrips3D.from_fields(colors=_LEG_COLORS, radii=[0.003]))
+    return tuple(static.columns)
+
+
+@functools.cache
+def scene_styles() -> tuple[rr.chunk.Chunk, ...]:
+    """The static styles of the world, feet and force entities (the same in every run), built once."""
+    static = _StaticBatch()
+    static.add(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+    legs = rr.AnnotationContext([(i, leg, tuple(_PALE[i])) for i, leg in enumerate(LEG_NAMES)])
+    static.add(FEET_PLANNED, legs, rr.Points3D.from_fields(radii=[0.02]))
+    legs = rr.AnnotationContext([(i, leg, tuple(_LEG_COLORS[i])) for i, leg in enumerate(LEG_NAMES)])
+    # The class ids only color these arrows (as per-instance colors did): no label at every arrow.
+    static.add(CONTACT_FORCES, legs, rr.Arrows3D.from_fields(radii=[0.008], show_labels=False))
+    wrench = rr.AnnotationContext([(0, "vmc force", (250, 250, 250)), (1, "vmc torque", (200, 80, 220))])
+    static.add(VMC_WRENCH, wrench, rr.Arrows3D.from_fields(radii=[0.012], show_labels=False))
+    return _static_chunks(static.columns)
