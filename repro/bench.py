@@ -136,17 +136,29 @@ def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float) -> dict[str, f
             "t0 = time.perf_counter()\n"
             f"run_experiment({str(exp)!r}, Path({str(Path(tmp) / 'runs')!r}), {jobs}, record=False,"
             " console=Console(file=open('/dev/null', 'w')))\n"
-            "print(json.dumps({'wall_s': time.perf_counter() - t0,"
+            "wall = time.perf_counter() - t0\n"
+            # when each run finished: its summary.json is the last file the store writes for it
+            f"done = sorted(p.stat().st_mtime for p in Path({str(Path(tmp) / 'runs' / 'bench')!r}).glob('*/summary.json'))\n"
+            "print(json.dumps({'wall_s': wall, 'done_s': [t - done[0] for t in done],"
             " 'peak_rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _throughput(done_s: list[float]) -> float | None:
+    """Runs per second between the first and the last finished run: the sweep's steady rate, without
+    the one-time start-up (a worker pool imports the simulation once, ~1 s here)."""
+    return (len(done_s) - 1) / done_s[-1] if len(done_s) > 1 and done_s[-1] > 0 else None
+
+
 def scaling(n_runs: int, duration: float) -> dict[str, float]:
     one = _sweep_in_subprocess(n_runs, 1, duration)
     two = _sweep_in_subprocess(n_runs, 2, duration)
-    return {"runs": n_runs, "wall_1_s": one["wall_s"], "wall_2_s": two["wall_s"], "speedup": one["wall_s"] / two["wall_s"]}
+    rate_1, rate_2 = _throughput(one["done_s"]), _throughput(two["done_s"])
+    return {"runs": n_runs, "wall_1_s": one["wall_s"], "wall_2_s": two["wall_s"], "speedup": one["wall_s"] / two["wall_s"],
+            "runs_per_s_1": rate_1, "runs_per_s_2": rate_2,
+            "throughput_ratio": rate_2 / rate_1 if rate_1 and rate_2 else None}  # fmt: skip
 
 
 def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:
