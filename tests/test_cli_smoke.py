@@ -30,6 +30,9 @@ def test_repro_run_flat_trot_writes_a_complete_run_folder(tmp_path):
     assert len(ts) == 400
     prov = json.loads((run / "provenance.json").read_text())
     assert {"git_commit", "git_dirty", "mujoco", "dm_control", "numpy", "repro", "platform", "started_utc"} <= set(prov)
+    from repro.sim.steppers import native_available
+
+    assert prov["control_backend"] == ("native" if native_available() else "python")
     table = pd.read_csv(tmp_path / "flat-trot" / "summary.csv")
     assert list(table.run_id) == [run.name]
 
