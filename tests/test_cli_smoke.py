@@ -1,6 +1,7 @@
 """The real CLI end to end: repro run on a short flat-trot, then its run folder read back."""
 
 import json
+import os
 
 import pandas as pd
 import yaml
@@ -32,7 +33,8 @@ def test_repro_run_flat_trot_writes_a_complete_run_folder(tmp_path):
     assert {"git_commit", "git_dirty", "mujoco", "dm_control", "numpy", "repro", "platform", "started_utc"} <= set(prov)
     from repro.sim.steppers import native_available
 
-    assert prov["control_backend"] == ("native" if native_available() else "python")
+    native = native_available() and os.environ.get("REPRO_BACKEND", "auto") != "python"
+    assert prov["control_backend"] == ("native" if native else "python")
     table = pd.read_csv(tmp_path / "flat-trot" / "summary.csv")
     assert list(table.run_id) == [run.name]
 
