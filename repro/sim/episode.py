@@ -22,7 +22,7 @@ from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.scene import build_scene
 from repro.model.terrain import TerrainSurface
 from repro.sim.physics import QuadrupedPhysics
-from repro.sim.steppers import UNSTABLE, has_fallen, make_step
+from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import StepLog, build_timeseries
 
 @dataclass
@@ -81,7 +81,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         if fell:
             t = k * dt_ctrl
             status, fall_time = "fell", t
-            reason = f"fell at t={t:.3f} s ({has_fallen(cfg, terrain, log.buffer[k, : m.nq].tolist())[1]})"
+            reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
             break
         t0 = perf_counter()
         mj_step(m, d, substeps)

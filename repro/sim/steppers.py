@@ -65,14 +65,30 @@ def observe(t: float, qp: list[float], qv: list[float], qpos_idx: list[int], dof
     )  # fmt: skip
 
 
-def has_fallen(cfg: RunConfig, terrain: TerrainSurface, qp: list[float]) -> tuple[bool, str]:
-    """The fall test on a recorded state, and its one-line reason."""
-    roll, pitch, _ = quat_to_rpy(qp[3:7])
-    ground = terrain.plane_height if terrain.heights is None else terrain.height_at(qp[0], qp[1])
-    fell = (abs(roll) > math.radians(cfg.fall.max_roll_deg) or abs(pitch) > math.radians(cfg.fall.max_pitch_deg)
-            or qp[2] - ground < cfg.fall.min_height)  # fmt: skip
-    return fell, (f"roll {math.degrees(roll):.1f} deg, pitch {math.degrees(pitch):.1f} deg, "
-                  f"height {qp[2] - ground:.3f} m")  # fmt: skip
+class FallTest:
+    """The fall test of run_episode: trunk roll or pitch beyond its limit, or the trunk too low over
+    the ground under it. One copy of the thresholds, for the Python step, the reason, and the C step."""
+
+    def __init__(self, cfg: RunConfig, terrain: TerrainSurface):
+        self.max_roll, self.max_pitch = math.radians(cfg.fall.max_roll_deg), math.radians(cfg.fall.max_pitch_deg)
+        self.min_height = cfg.fall.min_height
+        self.terrain, self.flat = terrain, terrain.heights is None
+
+    def height(self, qp: list[float]) -> float:
+        """Trunk height over the ground under it."""
+        return qp[2] - (self.terrain.plane_height if self.flat else self.terrain.height_at(qp[0], qp[1]))
+
+    def __call__(self, roll: float, pitch: float, qp: list[float]) -> bool:
+        return abs(roll) > self.max_roll or abs(pitch) > self.max_pitch or self.height(qp) < self.min_height
+
+    def reason(self, qp: list[float]) -> str:
+        """The state of a recorded fall, in one line."""
+        roll, pitch, _ = quat_to_rpy(qp[3:7])
+        return f"roll {math.degrees(roll):.1f} deg, pitch {math.degrees(pitch):.1f} deg, height {self.height(qp):.3f} m"
+
+
+def is_noisy(noise: NoiseConfig) -> bool:
+    return bool(noise.imu_angle_deg or noise.gyro_rad_s or noise.encoder_rad)
 
 
 class PythonStep:
@@ -80,14 +96,12 @@ class PythonStep:
 
     def __init__(self, cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface,
                  controller: GaitController, rng: np.random.Generator, log: StepLog):  # fmt: skip
-        self.cfg, self.terrain, self.controller, self.rng, self.log = cfg, terrain, controller, rng, log
+        self.controller, self.rng, self.log = controller, rng, log
+        self.fell = FallTest(cfg, terrain)
         self.d = physics.data.ptr
         self.qpos_idx, self.dof_idx = physics.ids.qpos.tolist(), physics.ids.dof.tolist()
         self.dt_ctrl = cfg.physics.substeps * cfg.physics.timestep
-        self.noise = cfg.noise
-        self.noisy = bool(cfg.noise.imu_angle_deg or cfg.noise.gyro_rad_s or cfg.noise.encoder_rad)
-        self.max_roll, self.max_pitch = math.radians(cfg.fall.max_roll_deg), math.radians(cfg.fall.max_pitch_deg)
-        self.flat = terrain.heights is None
+        self.noise, self.noisy = cfg.noise, is_noisy(cfg.noise)
         self.warnings = self.d.warning
 
     def __call__(self, k: int) -> int:
@@ -101,11 +115,7 @@ class PythonStep:
         cmd = self.controller(obs)
         d.ctrl[:] = cmd.tau  # MuJoCo clamps to the torque limit (ctrlrange)
         self.log.write(k, qp, qv, d.sensordata.tolist(), control_row(cmd))
-        terrain = self.terrain
-        ground = terrain.plane_height if self.flat else terrain.height_at(qp[0], qp[1])
-        if abs(roll) > self.max_roll or abs(pitch) > self.max_pitch or qp[2] - ground < self.cfg.fall.min_height:
-            return FELL
-        return OK
+        return FELL if self.fell(roll, pitch, qp) else OK
 
     def diverged(self) -> bool:
         w = self.warnings
@@ -150,7 +160,7 @@ def make_step(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface
     backend = backend or os.environ.get("REPRO_BACKEND", "auto")
     if backend not in BACKENDS:
         raise ValueError(f"REPRO_BACKEND={backend!r}: must be one of {', '.join(BACKENDS)}")
-    noisy = bool(cfg.noise.imu_angle_deg or cfg.noise.gyro_rad_s or cfg.noise.encoder_rad)
+    noisy = is_noisy(cfg.noise)
     if backend == "native":
         if _native is None:
             raise RuntimeError("REPRO_BACKEND=native, but repro.control._native is not built (reinstall with a C compiler)")
@@ -175,6 +185,7 @@ def _params(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface, 
             d: mujoco.MjData, log: StepLog, state: np.ndarray, heights: np.ndarray, number: np.ndarray) -> dict:  # fmt: skip
     """Everything the C step reads, taken from the Python objects it mirrors (one source of truth)."""
     leg, gait, swing, stance = controller.leg, controller.gait, controller.swing, controller.stance
+    fall = FallTest(cfg, terrain)
     m = physics.model.ptr
     for name in ("qpos", "qvel", "sensordata", "ctrl"):
         arr = getattr(d, name)
@@ -191,8 +202,8 @@ def _params(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface, 
         "cycle": gait.cycle, "swing_fraction": gait.swing_fraction, "offsets": gait.offsets,
         "l1": leg.l1, "l2": leg.l2, "hip_height": leg.hip_height, "theta_h": leg.theta_h,
         "hips": [v for hip in leg.hips for v in hip],
-        "max_roll": math.radians(cfg.fall.max_roll_deg), "max_pitch": math.radians(cfg.fall.max_pitch_deg),
-        "min_height": cfg.fall.min_height, "plane_height": terrain.plane_height,
+        "max_roll": fall.max_roll, "max_pitch": fall.max_pitch, "min_height": fall.min_height,
+        "plane_height": terrain.plane_height,
         "size_x": terrain.size_x if terrain.heights is not None else 0.0,
         "size_y": terrain.size_y if terrain.heights is not None else 0.0,
         "nrow": 0 if terrain.heights is None else heights.shape[0],
