@@ -212,3 +212,28 @@ def test_unwritable_output_folder_is_a_one_line_error(tmp_path):
     assert res.exit_code == 2
     lines = res.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: --out {not_a_dir}: cannot write the run store")
+
+
+def test_run_folder_is_complete_only_when_every_writer_succeeded(tmp_path):
+    """Extra files (the recording) are written beside the timeseries; a failing one leaves no complete run."""
+    from repro.sim.episode import run_episode
+    from repro.store.execute import build_summary
+    from repro.store.runstore import RunStore, now, provenance
+
+    cfg = RunConfig.model_validate({"duration": 0.2, "stats_start": 0.1})
+    result = run_episode(cfg)
+    summary = build_summary("mini", cfg, result, {})
+    store = RunStore(tmp_path / "runs")
+
+    def broken(path: Path) -> None:
+        path.write_bytes(b"half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        store.write_run("mini", cfg, result.timeseries, summary, provenance(now()), {"recording.rrd": broken})
+    assert not store.is_complete("mini", summary["run_id"]) and not _complete_runs(tmp_path / "runs")
+
+    folder = store.write_run("mini", cfg, result.timeseries, summary, provenance(now()),
+                             {"extra.bin": lambda p: p.write_bytes(b"x" * 10)})  # fmt: skip
+    assert store.is_complete("mini", summary["run_id"]) and (folder / "extra.bin").read_bytes() == b"x" * 10
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / "timeseries.parquet"), result.timeseries)

@@ -7,8 +7,8 @@ complete run folder and returns its summary. Results do not depend on the number
 
 from __future__ import annotations
 
+import functools
 import os
-import tempfile
 import traceback
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -58,19 +58,14 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     try:
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
-        extra: dict[str, Path] = {}
+        writers = {}
         if record:
             from repro.record.recording import write_recording
 
-            store.root.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".rrd", dir=store.root)
-            os.fchmod(fd, 0o644)
-            os.close(fd)
-            write_recording(result, summary, Path(tmp))
-            extra[RECORDING_FILE] = Path(tmp)
+            writers[RECORDING_FILE] = functools.partial(write_recording, result, summary)
         # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
         prov = provenance(started) | {"control_backend": result.backend}
-        store.write_run(experiment, cfg, result.timeseries, summary, prov, extra)
+        store.write_run(experiment, cfg, result.timeseries, summary, prov, writers)
         return summary
     except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
         return {

@@ -14,6 +14,8 @@ import os
 import platform
 import shutil
 import subprocess
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
@@ -154,14 +156,19 @@ class RunStore:
         timeseries: pd.DataFrame | None,
         summary: dict[str, Any],
         prov: dict[str, Any],
-        extra_files: dict[str, Path] | None = None,
+        writers: dict[str, Callable[[Path], None]] | None = None,
     ) -> Path:
+        """Write a run folder atomically. writers: more files, each made by a function of its path; they
+        run on threads of their own while the timeseries is written (a recording costs as much as the
+        parquet file, and both spend most of it outside the GIL), and any error of theirs is raised here."""
         with self._staged(experiment, summary["run_id"]) as tmp:
-            (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config_dict(cfg), sort_keys=False))
-            if timeseries is not None:
-                timeseries.to_parquet(tmp / TIMESERIES_FILE, index=False)
-            for name, src in (extra_files or {}).items():
-                shutil.move(str(src), tmp / name)
+            with ThreadPoolExecutor(max_workers=max(1, len(writers or {}))) as pool:
+                pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
+                (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config_dict(cfg), sort_keys=False))
+                if timeseries is not None:
+                    timeseries.to_parquet(tmp / TIMESERIES_FILE, index=False)
+                for done in pending:
+                    done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
             # summary.json last: its presence is what marks a run complete.
             (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
