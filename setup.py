@@ -1,7 +1,8 @@
-"""The optional C control step (repro/control/_native.c). Everything else is in pyproject.toml.
+"""The optional C parts: the control step (repro/control/_native.c) and the recording's kinematics
+(repro/record/_kinematics.c). Everything else is in pyproject.toml.
 
-`optional=True`: without a C compiler the install still succeeds and runs use the Python reference
-step (`repro bench` and the run summaries say which one ran)."""
+`optional=True`: without a C compiler the install still succeeds and runs use the Python references
+(`repro bench` and the run summaries say which control step ran)."""
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
@@ -19,6 +20,9 @@ class StrictBuildExt(build_ext):
 
 
 setup(
-    ext_modules=[Extension("repro.control._native", ["repro/control/_native.c"], optional=True)],
+    ext_modules=[
+        Extension("repro.control._native", ["repro/control/_native.c"], optional=True),
+        Extension("repro.record._kinematics", ["repro/record/_kinematics.c"], optional=True),
+    ],
     cmdclass={"build_ext": StrictBuildExt},
 )

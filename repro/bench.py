@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -21,6 +22,7 @@ import numpy as np
 from repro.config.schema import RunConfig
 from repro.sim.episode import initial_state, make_physics, run_episode
 from repro.sim.metrics import episode_metrics
+from repro.store.runstore import RECORDING_FILE
 
 CONVERGENCE_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "stance_slip_mps")
 CONVERGENCE_TOL = 0.05
@@ -57,30 +59,52 @@ def loop_overhead(cfg: RunConfig, backend: str | None = None) -> dict[str, float
     }
 
 
-def recording_overhead(cfg: RunConfig, repeats: int = 6) -> dict[str, float]:
-    """Median write time of a warm process (the first write, with Rerun's start-up, reported apart)."""
+def recording_overhead(cfg: RunConfig, pairs: int = 20) -> dict[str, Any]:
+    """What recording adds to a run (`execute_run`: episode, summary, run folder), in pairs of the same
+    run with and without its recording, in alternating order; the median over the pairs, of wall time
+    and of CPU time (all threads: the sink encodes on its own). Also the write alone, in a warm process."""
     from repro.record.recording import write_recording
-    from repro.store.execute import build_summary
+    from repro.store.execute import build_summary, execute_run
 
-    walls, recs = [], []
-    first = None
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(repeats):
-            r = run_episode(cfg)
-            summary = build_summary("bench", cfg, r, {})
-            path = Path(tmp) / f"bench{i}.rrd"
+    def timed(root: str, c: dict, record: bool) -> tuple[float, float, dict]:
+        cpu0, t0 = _cpu_s(), time.perf_counter()
+        summary = execute_run("bench", c, root, {}, record)
+        return time.perf_counter() - t0, _cpu_s() - cpu0, summary
+
+    wall, cpu, added, added_cpu, size = [], [], [], [], 0
+    with tempfile.TemporaryDirectory() as plain, tempfile.TemporaryDirectory() as recorded:
+        for root, record in ((plain, False), (recorded, True)):  # warm: imports, caches, Rerun's start-up
+            timed(root, cfg.model_copy(update={"seed": 10**6}).model_dump(mode="json"), record)
+        for i in range(pairs):
+            c = cfg.model_copy(update={"seed": 1000 + i}).model_dump(mode="json")
+            order = ((plain, False), (recorded, True)) if i % 2 else ((recorded, True), (plain, False))
+            t = {record: timed(root, c, record) for root, record in order}
+            wall.append(t[False][0])
+            cpu.append(t[False][1])
+            added.append(t[True][0] - t[False][0])
+            added_cpu.append(t[True][1] - t[False][1])
+            rrd = Path(recorded) / "bench" / t[True][2]["run_id"] / RECORDING_FILE
+            size = rrd.stat().st_size
+        r = run_episode(cfg)
+        summary = build_summary("bench", cfg, r, {})
+        writes = []
+        for i in range(4):
             t0 = time.perf_counter()
-            write_recording(r, summary, path)
-            rec = time.perf_counter() - t0
-            if first is None:
-                first = rec  # includes the process's one-time Rerun start-up
-            else:
-                walls.append(r.wall_time_s)
-                recs.append(rec)
-        size = path.stat().st_size
-    wall, rec = float(np.median(walls)), float(np.median(recs))
-    return {"episode_wall_s": wall, "recording_s": rec, "overhead_pct": 100 * rec / wall,
-            "first_recording_s": first, "file_mb": size / 1e6}  # fmt: skip
+            write_recording(r, summary, Path(plain) / f"alone{i}.rrd")
+            writes.append(time.perf_counter() - t0)
+    ratio = np.array(added) / np.array(wall)
+    return {"terrain": cfg.terrain.kind, "pairs": pairs, "run_wall_s": float(np.median(wall)),
+            "added_s": float(np.median(added)), "overhead_pct": float(100 * np.median(ratio)),
+            "overhead_pct_quartiles": [float(100 * q) for q in np.percentile(ratio, [25, 75])],
+            "run_cpu_s": float(np.median(cpu)), "added_cpu_s": float(np.median(added_cpu)),
+            "cpu_overhead_pct": float(100 * np.median(np.array(added_cpu) / np.array(cpu))),
+            "write_alone_s": float(np.median(writes[1:])), "first_write_s": writes[0], "file_mb": size / 1e6}  # fmt: skip
+
+
+def _cpu_s() -> float:
+    """CPU time of this process, every thread (finished ones too)."""
+    u = resource.getrusage(resource.RUSAGE_SELF)
+    return u.ru_utime + u.ru_stime
 
 
 def timestep_study(duration: float, timesteps_ms: tuple[float, ...] = TIMESTEPS_MS) -> list[dict[str, Any]]:
@@ -180,7 +204,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         # the default step (C where built), then the Python reference it is bit-identical to
         "loop": [loop_overhead(flat), loop_overhead(uneven), loop_overhead(flat, "python"),
                  loop_overhead(uneven, "python")],
-        "recording": recording_overhead(flat, 3 if quick else 6),
+        "recording": [recording_overhead(flat, 2 if quick else 20), recording_overhead(uneven, 2 if quick else 20)],
         "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
         "scaling": scaling(4 if quick else 40, 0.5 if quick else 20.0),
         "driver_memory": driver_memory(2 if quick else 10, 4 if quick else 200, 0.2),

@@ -18,6 +18,7 @@ from repro.config.files import ConfigError
 from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.record import recording as rec
+from repro.record import replay
 from repro.record.view import resolve_recordings, viewer_command
 from repro.store.execute import execute_run
 from repro.store.runstore import RECORDING_FILE, TIMESERIES_FILE
@@ -149,6 +150,33 @@ def test_numpy_kinematics_equals_mujoco(ts: pd.DataFrame) -> None:
         for i in range(len(names)):
             mujoco.mju_quat2Mat(mats[i], quat[k, i])
         np.testing.assert_allclose(mats, d.geom_xmat[scene_geoms], atol=1e-12)
+
+
+@pytest.mark.skipif(replay._kinematics is None, reason="repro.record._kinematics not built")
+def test_c_kinematics_equals_the_numpy_reference() -> None:
+    # The C kernel (_kinematics.c) gives the numpy reference's float32 poses, on states far from a gait.
+    robot = rec.robot_replay(CFG.robot)
+    rng = np.random.default_rng(7)
+    qpos = np.tile(robot.model.qpos0, (500, 1))
+    qpos[:, robot.joint_qpos] = rng.uniform(-3.0, 3.0, (500, len(robot.joint_qpos)))
+    fast, reference = replay.group_poses(robot, qpos), replay.group_poses(robot, qpos, native=False)
+    assert len(fast) == len(reference) == len(robot.groups)
+    for (pos, quat), (ref_pos, ref_quat) in zip(fast, reference):
+        assert pos.dtype == np.float32 and pos.shape == ref_pos.shape
+        np.testing.assert_allclose(pos, ref_pos, atol=2e-7)
+        assert (quat is None) == (ref_quat is None)
+        if quat is not None:
+            np.testing.assert_allclose(quat, ref_quat, atol=2e-7)
+    with pytest.raises(ValueError, match="qpos must be"):  # a wrong array is refused, not read out of bounds
+        replay._kinematics.frame_poses(*_kernel_args(robot, qpos[:, :5]))
+
+
+def _kernel_args(robot, qpos: np.ndarray) -> tuple:
+    m = robot.model
+    n, k = len(qpos), len(robot.frame_bodies)
+    return (m.body_parentid, m.body_pos, m.body_quat, m.body_jntadr, m.body_jntnum, m.jnt_type, m.jnt_qposadr,
+            m.jnt_pos, m.jnt_axis, m.qpos0, np.ascontiguousarray(qpos), robot.frame_bodies, robot.frame_pos,
+            robot.frame_quat, np.empty((n, k, 3), np.float32), None)  # fmt: skip
 
 
 def test_geom_poses_replay_the_recorded_state(store, ts: pd.DataFrame) -> None:

@@ -80,7 +80,7 @@ def write_recording(result: EpisodeResult, summary: dict, path: Path) -> None:
     rr.send_chunks(robot.static + styles, recording=rec)
     ts = _Columns(result.timeseries)
     static = _StaticBatch()
-    log_terrain(static, cfg, ts)
+    log_terrain(static, cfg, ts, result.terrain)
     _log_properties(rec, static, result, summary)
     static.send(rec)
     times = _TemporalBatch(ts["t_s"])

@@ -31,6 +31,11 @@ from repro.model.scene import ROBOT_PREFIX
 from repro.record.series import _Columns, _static_chunks, _StaticBatch, _TemporalBatch
 from repro.sim.timeseries import joint_cols
 
+try:
+    from repro.record import _kinematics  # optional C kernel (setup.py); numpy otherwise
+except ImportError:
+    _kinematics = None
+
 # Transform3D = the recorded trunk pose. Boxes3D: the trunk (static); Capsules3D: thighs and shins,
 # Cylinders3D (or Ellipsoids3D): the feet, posed per step in trunk axes.
 ROBOT = "world/robot"
@@ -62,6 +67,9 @@ class RobotReplay:
     static: tuple[rr.chunk.Chunk, ...]  # the robot's static shapes (sizes, colors, names)
     free_qpos: int  # qpos address of the trunk's free joint
     joint_qpos: np.ndarray  # qpos address of each joint, JOINT_NAMES order
+    frame_bodies: np.ndarray  # the groups' instances end to end: body (int32), local pos, local wxyz quat
+    frame_pos: np.ndarray
+    frame_quat: np.ndarray
 
     def qpos(self, ts: _Columns | pd.DataFrame) -> np.ndarray:
         """(n, nq) qpos from the recorded state of every row: trunk free joint + 8 joint angles."""
@@ -116,6 +124,8 @@ def _robot_replay(robot_json: str) -> RobotReplay:
     return RobotReplay(
         model=m, geoms=geoms, groups=tuple(groups), static=_static_chunks(static.columns), free_qpos=int(free),
         joint_qpos=np.array(joints),
+        frame_bodies=np.concatenate([g.bodies for g in groups]).astype(np.int32),
+        frame_pos=np.concatenate([g.local_pos for g in groups]), frame_quat=np.concatenate([g.local_quat for g in groups]),
     )  # fmt: skip
 
 
@@ -131,14 +141,31 @@ def log_robot(times: _TemporalBatch, robot: RobotReplay, ts: _Columns) -> None:
     quat = trunk[:, [4, 5, 6, 3]]  # xyzw
     times.add(ROBOT, "Transform3D", "translation", trunk[:, :3])
     times.add(ROBOT, "Transform3D", "quaternion", quat / np.linalg.norm(quat, axis=1, keepdims=True))
-    xpos, xquat = body_poses(robot.model, robot.qpos(ts), trunk_frame=True)
-    points = _child_origins(robot.model, xpos)  # shared by the capsules' ends and the feet
-    for g in robot.groups:
-        pos, quat = frame_poses(xpos, xquat, g.bodies, g.local_pos, g.local_quat, np.float32, True, points, g.turns)
+    for g, (pos, quat) in zip(robot.groups, group_poses(robot, robot.qpos(ts))):
         origins = "translations" if g.archetype == "Capsules3D" else "centers"
         times.add(ROBOT, g.archetype, origins, pos.reshape(-1, 3))
         if quat is not None:
             times.add(ROBOT, g.archetype, "quaternions", quat.reshape(-1, 4))
+
+
+def group_poses(robot: RobotReplay, qpos: np.ndarray, native: bool = True) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Per geom group: its instances' trunk-frame positions (n, k, 3) and xyzw rotations (n, k, 4), float32
+    (rotations None where they do not show). The C kernel (_kinematics.c) if built (~20x faster, and
+    without the GIL), else the numpy reference; they agree to float32 rounding."""
+    m = robot.model
+    if native and _kinematics is not None:  # one pass over the rows for the frames of every group
+        groups = robot.groups
+        pos = np.empty((len(qpos), sum(len(g.bodies) for g in groups), 3), np.float32)
+        quat = np.empty(pos.shape[:2] + (4,), np.float32)
+        _kinematics.frame_poses(m.body_parentid, m.body_pos, m.body_quat, m.body_jntadr, m.body_jntnum, m.jnt_type,
+                                m.jnt_qposadr, m.jnt_pos, m.jnt_axis, m.qpos0, qpos, robot.frame_bodies,
+                                robot.frame_pos, robot.frame_quat, pos, quat)  # fmt: skip
+        cuts = np.cumsum([len(g.bodies) for g in groups])[:-1]
+        return [(p, q if g.turns else None) for g, p, q in zip(groups, np.split(pos, cuts, axis=1), np.split(quat, cuts, axis=1))]
+    xpos, xquat = body_poses(m, qpos, trunk_frame=True)
+    points = _child_origins(m, xpos)  # shared by the capsules' ends and the feet
+    return [frame_poses(xpos, xquat, g.bodies, g.local_pos, g.local_quat, np.float32, True, points, g.turns)
+            for g in robot.groups]  # fmt: skip
 
 
 def geom_poses(m: mujoco.MjModel, qpos: np.ndarray, geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -43,13 +43,14 @@ _PALE = (0.5 * _LEG_COLORS + 127).astype(np.uint8)  # planned feet and swings
 _TERRAINS: OrderedDict[str, tuple[TerrainSurface, tuple]] = OrderedDict()  # the last few grounds (sweeps repeat them)
 
 
-def _terrain_surface(cfg: RunConfig) -> tuple[TerrainSurface, tuple]:
-    """The episode's ground as the scene builds it (into a throwaway MJCF root: nothing is compiled),
-    with the static columns of its height-field mesh (none on flat ground)."""
+def _terrain_surface(cfg: RunConfig, terrain: TerrainSurface | None = None) -> tuple[TerrainSurface, tuple]:
+    """The episode's ground (`terrain`, else built as the scene builds it, into a throwaway MJCF root:
+    nothing is compiled), with the static columns of its height-field mesh (none on flat ground)."""
     seed = 0 if cfg.terrain.kind == "flat" else cfg.terrain_seed  # flat ground has no seed
     key = f"{cfg.terrain.model_dump_json()}/{seed}"
     if key not in _TERRAINS:
-        terrain = add_terrain(mjcf.RootElement(), cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
+        if terrain is None:
+            terrain = add_terrain(mjcf.RootElement(), cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
         mesh = _StaticBatch()
         if terrain.heights is not None:
             mesh.add(f"{TERRAIN}/hfield", _height_mesh(terrain))
@@ -60,9 +61,10 @@ def _terrain_surface(cfg: RunConfig) -> tuple[TerrainSurface, tuple]:
     return _TERRAINS[key]
 
 
-def log_terrain(static: _StaticBatch, cfg: RunConfig, ts: _Columns) -> None:
-    """Static ground: a checkered plane around the path, and the uneven patch as a height mesh."""
-    terrain, mesh = _terrain_surface(cfg)
+def log_terrain(static: _StaticBatch, cfg: RunConfig, ts: _Columns, ground: TerrainSurface | None = None) -> None:
+    """Static ground: a checkered plane around the path, and the uneven patch as a height mesh.
+    ground: the episode's terrain, if at hand (else rebuilt from the config)."""
+    terrain, mesh = _terrain_surface(cfg, ground)
     x, y = ts["trunk_x_m"], ts["trunk_y_m"]
     lo = np.floor((np.array([x.min(), y.min()]) - GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M
     hi = np.ceil((np.array([x.max(), y.max()]) + GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M

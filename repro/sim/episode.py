@@ -36,6 +36,7 @@ class EpisodeResult:
     loop_time_s: float  # the control loop alone (controller, readout, recording, physics)
     physics_time_s: float  # wall time spent inside mj_step
     backend: str = "python"  # which control step ran (repro.sim.steppers); results are identical
+    terrain: TerrainSurface | None = None  # the ground it ran on (the recording draws it, not rebuilt)
 
 
 def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
@@ -106,4 +107,5 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         loop_time_s=loop_time,
         physics_time_s=physics_time,
         backend=step.backend,
+        terrain=terrain,
     )

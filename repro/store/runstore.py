@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import yaml
 
 import repro
@@ -158,15 +160,20 @@ class RunStore:
         prov: dict[str, Any],
         writers: dict[str, Callable[[Path], None]] | None = None,
     ) -> Path:
-        """Write a run folder atomically. writers: more files, each made by a function of its path; they
-        run on threads of their own while the timeseries is written (a recording costs as much as the
-        parquet file, and both spend most of it outside the GIL), and any error of theirs is raised here."""
+        """Write a run folder atomically. writers: more files, each made by a function of its path.
+
+        The writers (the recording) run on threads of their own while the parquet file is written: its
+        encoding releases the GIL, so what holds the GIL (the table's conversion, the YAML) is done
+        first. Any error of a writer is raised here, and the run is then not complete."""
+        config_text = yaml.safe_dump(config_dict(cfg), sort_keys=False)
+        # The same bytes as DataFrame.to_parquet(index=False), in two steps (GIL-bound, GIL-free).
+        table = None if timeseries is None else pa.Table.from_pandas(timeseries, preserve_index=False)
         with self._staged(experiment, summary["run_id"]) as tmp:
             with ThreadPoolExecutor(max_workers=max(1, len(writers or {}))) as pool:
                 pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
-                (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config_dict(cfg), sort_keys=False))
-                if timeseries is not None:
-                    timeseries.to_parquet(tmp / TIMESERIES_FILE, index=False)
+                (tmp / CONFIG_FILE).write_text(config_text)
+                if table is not None:
+                    pq.write_table(table, tmp / TIMESERIES_FILE)
                 for done in pending:
                     done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
