@@ -144,7 +144,7 @@ def chosen_timestep(rows: list[dict[str, Any]]) -> float | None:
     return max(ok) if ok else None
 
 
-def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float) -> dict[str, float]:
+def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float, record: bool = False) -> dict[str, float]:
     """A fresh driver process runs an n-run sweep; returns its wall time and peak RSS."""
     with tempfile.TemporaryDirectory() as tmp:
         exp = Path(tmp) / "bench.yaml"
@@ -158,7 +158,7 @@ def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float) -> dict[str, f
             "from rich.console import Console\n"
             "from repro.api import run_experiment\n"
             "t0 = time.perf_counter()\n"
-            f"run_experiment({str(exp)!r}, Path({str(Path(tmp) / 'runs')!r}), {jobs}, record=False,"
+            f"run_experiment({str(exp)!r}, Path({str(Path(tmp) / 'runs')!r}), {jobs}, record={record},"
             " console=Console(file=open('/dev/null', 'w')))\n"
             "wall = time.perf_counter() - t0\n"
             # when each run finished: its summary.json is the last file the store writes for it
@@ -179,10 +179,13 @@ def _throughput(done_s: list[float]) -> float | None:
 def scaling(n_runs: int, duration: float) -> dict[str, float]:
     one = _sweep_in_subprocess(n_runs, 1, duration)
     two = _sweep_in_subprocess(n_runs, 2, duration)
+    # The same 2-worker sweep with recordings: both cores are busy, so a recording costs its CPU time.
+    recorded = _sweep_in_subprocess(n_runs, 2, duration, record=True)
     rate_1, rate_2 = _throughput(one["done_s"]), _throughput(two["done_s"])
     return {"runs": n_runs, "wall_1_s": one["wall_s"], "wall_2_s": two["wall_s"], "speedup": one["wall_s"] / two["wall_s"],
             "runs_per_s_1": rate_1, "runs_per_s_2": rate_2,
-            "throughput_ratio": rate_2 / rate_1 if rate_1 and rate_2 else None}  # fmt: skip
+            "throughput_ratio": rate_2 / rate_1 if rate_1 and rate_2 else None,
+            "wall_2_recorded_s": recorded["wall_s"], "recorded_sweep_pct": 100 * (recorded["wall_s"] / two["wall_s"] - 1)}  # fmt: skip
 
 
 def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:

@@ -44,7 +44,8 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
     s = r["scaling"]
     console.print(f"workers: {s['runs']} runs, 1 worker {s['wall_1_s']:.2f} s, 2 workers {s['wall_2_s']:.2f} s "
                   f"-> {s['speedup']:.2f}x end to end (the 2-worker pool's start-up included); steady throughput "
-                  f"{_f(s['runs_per_s_1'])} vs {_f(s['runs_per_s_2'])} runs/s -> {_f(s['throughput_ratio'])}x")  # fmt: skip
+                  f"{_f(s['runs_per_s_1'])} vs {_f(s['runs_per_s_2'])} runs/s -> {_f(s['throughput_ratio'])}x; "
+                  f"2 workers with recordings {s['wall_2_recorded_s']:.2f} s ({s['recorded_sweep_pct']:+.1f} %)")  # fmt: skip
     d = r["driver_memory"]
     console.print(f"driver peak RSS: {d['runs_small']} runs {d['rss_small_mb']:.0f} MB, {d['runs_large']} runs "
                   f"{d['rss_large_mb']:.0f} MB ({d['growth_pct']:+.1f} %)")  # fmt: skip
