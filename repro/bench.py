@@ -163,8 +163,10 @@ def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float, record: bool =
             "wall = time.perf_counter() - t0\n"
             # when each run finished: its summary.json is the last file the store writes for it
             f"done = sorted(p.stat().st_mtime for p in Path({str(Path(tmp) / 'runs' / 'bench')!r}).glob('*/summary.json'))\n"
-            "print(json.dumps({'wall_s': wall, 'done_s': [t - done[0] for t in done],"
-            " 'peak_rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n"
+            # VmHWM, not ru_maxrss: Linux keeps the forking parent's peak in ru_maxrss across exec
+            "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')] if sys.platform == 'linux' else []\n"
+            "peak = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+            "print(json.dumps({'wall_s': wall, 'done_s': [t - done[0] for t in done], 'peak_rss_mb': peak}))\n"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
