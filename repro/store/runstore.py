@@ -166,14 +166,15 @@ class RunStore:
         encoding releases the GIL, so what holds the GIL (the table's conversion, the YAML) is done
         first. Any error of a writer is raised here, and the run is then not complete."""
         config_text = yaml.safe_dump(config_dict(cfg), sort_keys=False)
-        # The same bytes as DataFrame.to_parquet(index=False), in two steps (GIL-bound, GIL-free).
+        # DataFrame.to_parquet(index=False) in two steps (GIL-bound, GIL-free), without dictionary pages:
+        # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
         table = None if timeseries is None else pa.Table.from_pandas(timeseries, preserve_index=False)
         with self._staged(experiment, summary["run_id"]) as tmp:
             with ThreadPoolExecutor(max_workers=max(1, len(writers or {}))) as pool:
                 pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
                 (tmp / CONFIG_FILE).write_text(config_text)
                 if table is not None:
-                    pq.write_table(table, tmp / TIMESERIES_FILE)
+                    pq.write_table(table, tmp / TIMESERIES_FILE, use_dictionary=False)
                 for done in pending:
                     done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
