@@ -3,7 +3,8 @@
 The recorded state (trunk pose + 8 joint angles) of every row goes through a vectorised forward
 kinematics over the compiled robot model (`geom_poses`, the same computation as `mj_kinematics` for a
 free joint and hinges), which gives each geom's world pose as MuJoCo had it. The robot-only model is
-compiled once per robot configuration and cached.
+compiled once per robot configuration and cached. The recording's trunk-frame poses come from the same
+computation in C (`_kinematics.c`, same float32 values, GIL released) where it is built.
 
 Layout: every entity costs a chunk with its own row-id and time columns, and every chunk a fixed cost
 in the file sink, so the robot is one entity. Its Transform3D is the recorded trunk pose; the trunk's
