@@ -73,6 +73,7 @@ static PyObject *frame_poses(PyObject *self, PyObject *const *args, Py_ssize_t n
     Buf b[N_ARGS] = {0};
     PyObject *result = NULL;
     double *xpos = NULL, *xquat = NULL;
+    char *moves = NULL; /* per body, joint and frame: which offsets are not zero or the identity */
     enum { PARENT, BPOS, BQUAT, JNTADR, JNTNUM, JTYPE, JQADR, JPOS, JAXIS, QPOS0, QPOS, FBODY, FPOS, FQUAT, OPOS, OQUAT };
     static const char *names[] = {"body_parentid", "body_pos", "body_quat", "body_jntadr", "body_jntnum", "jnt_type",
                                   "jnt_qposadr", "jnt_pos", "jnt_axis", "qpos0", "qpos", "frame_body", "frame_pos",
@@ -131,19 +132,18 @@ static PyObject *frame_poses(PyObject *self, PyObject *const *args, Py_ssize_t n
     }
     float *out_pos = b[OPOS].view.buf, *out_quat = want_quat ? b[OQUAT].view.buf : NULL;
     /* What is zero or the identity is skipped, as the numpy reference skips it (most offsets are). */
-    char *moves = PyMem_Malloc(nb + nj + k);
+    moves = PyMem_Malloc(nb + nj + k);
     if (moves == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    char *body_moved = moves, *body_turned = moves, *joint_off = moves + nb, *frame_off = moves + nb + nj;
+    char *body_moved = moves, *joint_off = moves + nb, *frame_off = moves + nb + nj;
     for (Py_ssize_t i = 0; i < nb; i++) {
         const double *v = bpos + 3 * i, *o = bquat + 4 * i;
         body_moved[i] = (v[0] != 0.0 || v[1] != 0.0 || v[2] != 0.0) | (o[0] != 1.0 || o[1] != 0.0 || o[2] != 0.0 || o[3] != 0.0) << 1;
     }
     for (Py_ssize_t j = 0; j < nj; j++) joint_off[j] = jpos[3 * j] != 0.0 || jpos[3 * j + 1] != 0.0 || jpos[3 * j + 2] != 0.0;
     for (Py_ssize_t f = 0; f < k; f++) frame_off[f] = fpos[3 * f] != 0.0 || fpos[3 * f + 1] != 0.0 || fpos[3 * f + 2] != 0.0;
-    (void)body_turned;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t r = 0; r < n; r++) {
         const double *q = qpos + r * nq;
@@ -193,9 +193,9 @@ static PyObject *frame_poses(PyObject *self, PyObject *const *args, Py_ssize_t n
         }
     }
     Py_END_ALLOW_THREADS
-    PyMem_Free(moves);
     result = Py_NewRef(Py_None);
 done:
+    PyMem_Free(moves);
     PyMem_Free(xpos);
     PyMem_Free(xquat);
     for (int i = 0; i < N_ARGS; i++)

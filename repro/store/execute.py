@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import os
 import traceback
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -58,7 +59,7 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     try:
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
-        writers = {}
+        writers: dict[str, Callable[[Path], None]] = {}  # extra files of the run folder
         if record:
             from repro.record.recording import write_recording
 
