@@ -192,6 +192,28 @@ def test_jobs_do_not_change_results(tmp_path):
     pd.testing.assert_frame_equal(*tables)
 
 
+def test_a_process_that_records_is_replaced_after_its_share_of_runs(tmp_path, monkeypatch):
+    """Rerun keeps ~4 MB per recording in the process that wrote it: recorded sweeps recycle workers."""
+    import json
+
+    from repro.store import execute
+
+    monkeypatch.setattr(execute, "RECORDED_RUNS_PER_WORKER", 2)
+    exp = _experiment_file(tmp_path, 5, duration=0.6)
+
+    def workers(store: Path) -> list[str]:
+        return [json.loads((p / "provenance.json").read_text())["worker"] for p in _complete_runs(store)]
+
+    res = runner.invoke(app, ["run", str(exp), "--out", str(tmp_path / "rec"), "-j", "1"])
+    assert res.exit_code == 0, res.output
+    recorded = workers(tmp_path / "rec")
+    assert len(recorded) == 5 and all(not w.endswith(f":{os.getpid()}") for w in recorded)  # not in-process
+    assert max(recorded.count(w) for w in recorded) <= 2 and len(set(recorded)) >= 3
+    res = runner.invoke(app, ["run", str(exp), "--out", str(tmp_path / "plain"), "-j", "1", "--no-record"])
+    assert res.exit_code == 0, res.output
+    assert set(workers(tmp_path / "plain")) == {f"{os.uname().nodename}:{os.getpid()}"}  # one job: in-process
+
+
 def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     path = tmp_path / "mini.yaml"
     path.write_text(

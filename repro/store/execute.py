@@ -102,9 +102,18 @@ def plan_pending(runs: list[PlannedRun], store: RunStore, force: bool) -> tuple[
     return pending, done
 
 
+# Rerun 0.41 does not give back or reuse the memory of a finished recording: a process grows by ~4 MB
+# per recorded run, without bound (measured: 286 MB -> 3.5 GB over 800 recordings; with mimalloc's
+# MIMALLOC_PURGE_DELAY=0 it stays flat, so it is freed memory that its allocator keeps, at +30-40 % per
+# recording). So a worker that records is replaced after this many runs: ~400 MB per worker at most, for
+# a new worker from the fork server (~0.5 s: Rerun's import) every 20 runs.
+RECORDED_RUNS_PER_WORKER = 20
+
+
 def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: bool) -> Iterable[dict]:
-    """Yield summaries as local worker processes finish them (in-process for one job)."""
-    if jobs <= 1 or len(runs) <= 1:
+    """Yield summaries as local worker processes finish them (in-process for one job, unless it records
+    more runs than a process should: see RECORDED_RUNS_PER_WORKER)."""
+    if len(runs) <= 1 or (jobs <= 1 and not (record and len(runs) > RECORDED_RUNS_PER_WORKER)):
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, record)
         return
@@ -112,7 +121,8 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
     # no fork of this process, which may hold threads: rich's progress refresh).
     ctx = get_context("forkserver")
     ctx.set_forkserver_preload(["repro.store.execute"])
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    recycle = RECORDED_RUNS_PER_WORKER if record else None
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=recycle) as pool:
         queue = list(runs)
         inflight: set[Future] = set()
         try:

@@ -12,7 +12,11 @@ from typing import Any, Iterator
 from repro.config.experiment import PlannedRun
 from repro.store.runstore import RunStore
 
-_ray_task = None  # the remote function, created once ray is imported
+_ray_tasks: dict[bool, Any] = {}  # the remote function, with and without recording, created once ray is imported
+
+# A Ray worker that records grows as a local one does (repro.store.execute.RECORDED_RUNS_PER_WORKER): it
+# is replaced after this many recorded runs. More than locally, since a Ray worker takes ~1-2 s to start.
+RECORDED_RUNS_PER_RAY_WORKER = 50
 
 
 class RayUnavailable(ImportError):
@@ -61,7 +65,6 @@ def ray_executor(
 ) -> Iterator[dict]:
     """Connect (or start a local instance) now, so a bad address fails before any progress is shown."""
     ray = _import_ray()
-    global _ray_task
     if not ray.is_initialized():
         if address and address != "auto":
             _check_reachable(address)
@@ -73,9 +76,10 @@ def ray_executor(
         except (ConnectionError, RuntimeError, ValueError) as exc:
             where = address or "a local Ray instance"
             raise ConnectionError(f"cannot reach Ray cluster at {where}: {str(exc).splitlines()[0]}") from None
-    if _ray_task is None:
-        _ray_task = ray.remote(simulate_to_payload)
-    refs = [_ray_task.remote(r.experiment, r.config.model_dump(mode="json"), r.axes, record) for r in runs]
+    if record not in _ray_tasks:  # max_calls=0: a worker is never replaced
+        _ray_tasks[record] = ray.remote(max_calls=RECORDED_RUNS_PER_RAY_WORKER if record else 0)(simulate_to_payload)
+    task = _ray_tasks[record]
+    refs = [task.remote(r.experiment, r.config.model_dump(mode="json"), r.axes, record) for r in runs]
     return _collect(ray, refs, store)
 
 

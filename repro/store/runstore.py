@@ -97,6 +97,7 @@ def provenance(started: datetime) -> dict[str, Any]:
         "python": platform.python_version(),
         "platform": platform.platform(),
         "machine": platform.machine(),
+        "worker": f"{platform.node()}:{os.getpid()}",  # which machine and process ran it (Ray: which node)
         "started_utc": started.astimezone(timezone.utc).isoformat(timespec="seconds"),
     }
 
