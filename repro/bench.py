@@ -12,6 +12,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -144,8 +145,42 @@ def chosen_timestep(rows: list[dict[str, Any]]) -> float | None:
     return max(ok) if ok else None
 
 
+class WorkerPeakRss(threading.Thread):
+    """The largest RSS of any process below this one (the workers, the fork server), polled every 0.1 s:
+    a worker's own peak (VmHWM) goes with it when the pool replaces it. Linux only (/proc)."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.peak_mb, self._stop_event = 0.0, threading.Event()
+
+    def run(self) -> None:
+        me = os.getpid()
+        while not self._stop_event.wait(0.1):
+            parents = {}
+            for pid in filter(str.isdigit, os.listdir("/proc")):
+                try:  # field 4 of /proc/PID/stat, after the parenthesised name
+                    parents[int(pid)] = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, ValueError, IndexError):
+                    pass
+            below, frontier = set(), {me}
+            while frontier:
+                frontier = {p for p, pp in parents.items() if pp in frontier} - below
+                below |= frontier
+            for pid in below:
+                try:
+                    rss = [l for l in Path(f"/proc/{pid}/status").read_text().splitlines() if l.startswith("VmRSS:")]
+                    self.peak_mb = max(self.peak_mb, int(rss[0].split()[1]) / 1024) if rss else self.peak_mb
+                except OSError:
+                    pass
+
+    def stop(self) -> float:
+        self._stop_event.set()
+        self.join()
+        return self.peak_mb
+
+
 def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float, record: bool = False) -> dict[str, float]:
-    """A fresh driver process runs an n-run sweep; returns its wall time and peak RSS."""
+    """A fresh driver process runs an n-run sweep; returns its wall time, its peak RSS and its workers'."""
     with tempfile.TemporaryDirectory() as tmp:
         exp = Path(tmp) / "bench.yaml"
         exp.write_text(
@@ -157,6 +192,9 @@ def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float, record: bool =
             "from pathlib import Path\n"
             "from rich.console import Console\n"
             "from repro.api import run_experiment\n"
+            "from repro.bench import WorkerPeakRss\n"
+            "workers = WorkerPeakRss()\n"
+            "workers.start()\n"
             "t0 = time.perf_counter()\n"
             f"run_experiment({str(exp)!r}, Path({str(Path(tmp) / 'runs')!r}), {jobs}, record={record},"
             " console=Console(file=open('/dev/null', 'w')))\n"
@@ -166,7 +204,8 @@ def _sweep_in_subprocess(n_runs: int, jobs: int, duration: float, record: bool =
             # VmHWM, not ru_maxrss: Linux keeps the forking parent's peak in ru_maxrss across exec
             "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')] if sys.platform == 'linux' else []\n"
             "peak = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
-            "print(json.dumps({'wall_s': wall, 'done_s': [t - done[0] for t in done], 'peak_rss_mb': peak}))\n"
+            "print(json.dumps({'wall_s': wall, 'done_s': [t - done[0] for t in done], 'peak_rss_mb': peak,\n"
+            "                  'worker_peak_rss_mb': workers.stop()}))\n"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
@@ -197,6 +236,15 @@ def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:
             "rss_large_mb": b["peak_rss_mb"], "growth_pct": 100 * (b["peak_rss_mb"] / a["peak_rss_mb"] - 1)}  # fmt: skip
 
 
+def worker_memory(small: int, large: int, duration: float) -> dict[str, float]:
+    """Peak worker RSS of 2-worker recorded sweeps (repro.store.execute.RECORDED_RUNS_PER_WORKER)."""
+    a = _sweep_in_subprocess(small, 2, duration, record=True)
+    b = _sweep_in_subprocess(large, 2, duration, record=True)
+    return {"runs_small": small, "worker_rss_small_mb": a["worker_peak_rss_mb"], "runs_large": large,
+            "worker_rss_large_mb": b["worker_peak_rss_mb"],
+            "growth_pct": 100 * (b["worker_peak_rss_mb"] / a["worker_peak_rss_mb"] - 1)}  # fmt: skip
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     duration = 2.0 if quick else 20.0
     flat = RunConfig.model_validate({"duration": duration, "stats_start": duration / 4})
@@ -213,6 +261,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
         "scaling": scaling(4 if quick else 40, 0.5 if quick else 20.0),
         "driver_memory": driver_memory(2 if quick else 10, 4 if quick else 200, 0.2),
+        "worker_memory": worker_memory(2 if quick else 20, 4 if quick else 100, 0.5 if quick else 20.0),
     }
     out["chosen_timestep_ms"] = chosen_timestep(out["timestep_study"])
     return out

@@ -49,3 +49,6 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
     d = r["driver_memory"]
     console.print(f"driver peak RSS: {d['runs_small']} runs {d['rss_small_mb']:.0f} MB, {d['runs_large']} runs "
                   f"{d['rss_large_mb']:.0f} MB ({d['growth_pct']:+.1f} %)")  # fmt: skip
+    w = r["worker_memory"]
+    console.print(f"worker peak RSS, recorded runs on 2 workers: {w['runs_small']} runs {w['worker_rss_small_mb']:.0f} MB, "
+                  f"{w['runs_large']} runs {w['worker_rss_large_mb']:.0f} MB ({w['growth_pct']:+.1f} %)")  # fmt: skip

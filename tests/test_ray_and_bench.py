@@ -68,7 +68,7 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     out = tmp_path / "bench.json"
     res = runner.invoke(app, ["bench", "--quick", "--json", str(out)])
     assert res.exit_code == 0, res.output
-    for words in ("control loop", "recording: a run with vs without", "timestep study", "chosen timestep", "workers:", "driver peak RSS"):
+    for words in ("control loop", "recording: a run with vs without", "timestep study", "chosen timestep", "workers:", "driver peak RSS", "worker peak RSS"):
         assert words in res.output
     data = json.loads(out.read_text())
     assert {row["terrain"] for row in data["loop"]} == {"flat", "uneven"}
@@ -76,6 +76,7 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
         assert row["mj_step_s"] > 0 and row["loop_s"] >= row["mj_step_s"]  # the loop contains the physics
     assert {r["dt_ms"] for r in data["timestep_study"]} == {5.0, 1.0}
     assert data["scaling"]["runs"] == 4 and data["driver_memory"]["rss_small_mb"] > 0
+    assert data["worker_memory"]["worker_rss_small_mb"] > 50  # a worker holds at least the simulation's imports
     assert [r["terrain"] for r in data["recording"]] == ["flat", "uneven"]
     for row in data["recording"]:  # a recorded run wrote a real file; times are positive, never asserted as speeds
         assert row["pairs"] == 2 and row["file_mb"] > 0.01 and row["run_wall_s"] > 0 and row["write_alone_s"] > 0
