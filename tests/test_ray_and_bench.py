@@ -42,6 +42,22 @@ def test_ray_and_local_give_identical_summaries(tmp_path):
                                           pd.read_parquet(run / "timeseries.parquet"))  # fmt: skip
 
 
+def test_a_ray_worker_that_records_is_replaced_after_its_share_of_runs(tmp_path, monkeypatch):
+    ray = pytest.importorskip("ray")
+    from repro.store import ray_executor
+
+    monkeypatch.setattr(ray_executor, "RECORDED_RUNS_PER_RAY_WORKER", 1)
+    monkeypatch.setattr(ray_executor, "_ray_tasks", {})  # the remote function is made again, with max_calls=1
+    try:
+        res = runner.invoke(app, ["run", str(_mini(tmp_path)), "--out", str(tmp_path / "r"), "--executor", "ray", "-j", "1"])
+        assert res.exit_code == 0, res.output
+    finally:
+        ray.shutdown()
+    runs = [p for p in (tmp_path / "r" / "mini").iterdir() if p.is_dir()]
+    workers = {json.loads((p / "provenance.json").read_text())["worker"] for p in runs}
+    assert len(runs) == 3 and all((p / "recording.rrd").stat().st_size > 0 for p in runs) and len(workers) == 3
+
+
 def test_missing_ray_extra_is_a_one_line_error(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     res = runner.invoke(app, ["run", str(_mini(tmp_path)), "--out", str(tmp_path / "r"), "--executor", "ray"])
