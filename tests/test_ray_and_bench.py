@@ -96,3 +96,4 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     assert [r["terrain"] for r in data["recording"]] == ["flat", "uneven"]
     for row in data["recording"]:  # a recorded run wrote a real file; times are positive, never asserted as speeds
         assert row["pairs"] == 2 and row["file_mb"] > 0.01 and row["run_wall_s"] > 0 and row["write_alone_s"] > 0
+        assert row["build_parts_s"] > 0 and row["rerun_alone_s"] > 0

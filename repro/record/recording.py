@@ -25,6 +25,8 @@ from __future__ import annotations
 import functools
 import json
 import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +50,8 @@ __all__ = [  # write_recording, and the names of the recording's layout that its
     "APPLICATION_ID", "CONTACT_FORCES", "FEET_MEASURED", "FEET_MEASURED_PATH", "FEET_PLANNED", "FEET_PLANNED_PATH",
     "FORCE_SCALE_M_PER_N", "JOINT_NAMES", "PLOTS", "PLOT_COLUMNS", "PLOT_GROUPS", "PROVENANCE_KEYS", "ROBOT",
     "RobotReplay", "TERRAIN", "TIMELINE", "TIMING_KEYS", "TORQUE_SCALE_M_PER_NM", "VMC_WRENCH", "WORLD",
-    "default_blueprint", "geom_poses", "plot_path", "plot_series", "robot_replay", "write_recording",
+    "default_blueprint", "geom_poses", "open_recording", "plot_path", "plot_series", "recording_parts", "robot_replay",
+    "send_part", "write_recording",
 ]
 
 APPLICATION_ID = "repro"
@@ -61,47 +64,80 @@ PROVENANCE_KEYS = ("code_version", "repro", "mujoco", "dm_control", "numpy", "py
 
 def write_recording(result: EpisodeResult, summary: dict, path: Path) -> None:
     """Write the episode as an .rrd file at `path` (no viewer, no global stream); complete on return."""
-    cfg = result.config
-    # The parts kept between recordings (as chunks) first: a recording's chunks are then ordered the
-    # same way (by chunk id, as `rerun rrd compare` orders them) whether or not they were just built.
-    robot, styles = robot_replay(cfg.robot), _plot_styles() + scene_styles()
+    rec = open_recording(summary, path)
+    for part in recording_parts(result, summary):  # each sent as soon as it is built
+        send_part(rec, part)
+    rec.disconnect()  # waits for the sink: flushes, writes the footer and closes the file
+
+
+def open_recording(summary: dict, path: Path) -> rr.RecordingStream:
+    """The run's stream, saving to `path`: its recording_id is derived from the run_id."""
     rec = rr.RecordingStream(
         APPLICATION_ID,
         recording_id=uuid.uuid5(uuid.NAMESPACE_URL, f"repro/{summary['run_id']}"),
         send_properties=False,  # the automatic properties hold the wall-clock start time
     )
     rec.save(path)
-    # The default blueprint (not active), as `save(path, default_blueprint=...)` would send it first,
-    # but encoded on the sink's thread (`save` encodes it on this one).
+    return rec
+
+
+@dataclass(frozen=True)
+class RecordingName:
+    name: str
+
+
+# What a recording is made of, in the order it is sent: the default blueprint, the recording's name,
+# static chunks, and per-step record batches on the sim_time index.
+Part = RecordingBlueprint | RecordingName | tuple[rr.chunk.Chunk, ...] | pa.RecordBatch
+
+
+def recording_parts(result: EpisodeResult, summary: dict) -> Iterator[Part | None]:
+    """The recording's contents, each part built when asked for (so the sink encodes one while the next
+    is computed). Nothing here touches a stream: `send_part` does."""
+    cfg = result.config
+    # The parts kept between recordings (as chunks) first: a recording's chunks are then ordered the
+    # same way (by chunk id, as `rerun rrd compare` orders them) whether or not they were just built.
+    robot, styles = robot_replay(cfg.robot), _plot_styles() + scene_styles()
     x, y = result.timeseries["trunk_x_m"], result.timeseries["trunk_y_m"]
-    blueprint = RecordingBlueprint((float(x.min()), float(y.min())), (float(x.max()), float(y.max())))
-    rec.send_blueprint(blueprint, make_active=False, make_default=True)
-    # Then the data, each part as soon as it is ready: the sink encodes it while the next is computed.
-    rr.send_chunks(robot.static + styles, recording=rec)
+    yield RecordingBlueprint((float(x.min()), float(y.min())), (float(x.max()), float(y.max())))
+    yield robot.static + styles
     ts = _Columns(result.timeseries)
     static = _StaticBatch()
     log_terrain(static, cfg, ts, result.terrain)
-    _log_properties(rec, static, result, summary)
-    static.send(rec)
+    yield RecordingName(f"{summary.get('experiment', '?')}/{cfg.controller.name}/{cfg.terrain.kind}/seed{cfg.seed}")
+    _log_properties(static, result, summary)
+    yield static.take()
     times = _TemporalBatch(ts["t_s"])
     _log_plots(times, ts)
-    times.send(rec)
+    yield times.take()
     log_robot(times, robot, ts)
-    times.send(rec)
+    yield times.take()
     log_feet(static, times, cfg, ts)
     log_forces(times, ts)
-    times.send(rec)
-    static.send(rec)
-    rec.disconnect()  # waits for the sink: flushes, writes the footer and closes the file
+    yield times.take()
+    yield static.take()
+
+
+def send_part(rec: rr.RecordingStream, part: Part | None) -> None:
+    """Send one part (None or no chunks: nothing) to the stream, whose sink encodes it on its own thread."""
+    if isinstance(part, RecordingBlueprint):
+        # The default blueprint (not active), as `save(path, default_blueprint=...)` would send it first,
+        # but encoded on the sink's thread (`save` encodes it on this one).
+        rec.send_blueprint(part, make_active=False, make_default=True)
+    elif isinstance(part, RecordingName):
+        rec.send_recording_name(part.name)
+    elif isinstance(part, pa.RecordBatch):
+        rec.send_record_batch(part, index=TIMELINE)
+    elif part:
+        rr.send_chunks(part, recording=rec)
 
 
 # --- properties ---------------------------------------------------------------------------------
 
 
-def _log_properties(rec: rr.RecordingStream, static: _StaticBatch, result: EpisodeResult, summary: dict) -> None:
-    """The run's name, config, summary and provenance as recording properties (static, /__properties)."""
+def _log_properties(static: _StaticBatch, result: EpisodeResult, summary: dict) -> None:
+    """The run's config, summary and provenance as recording properties (static, /__properties)."""
     cfg = result.config
-    rec.send_recording_name(f"{summary.get('experiment', '?')}/{cfg.controller.name}/{cfg.terrain.kind}/seed{cfg.seed}")
     # The config as one exact JSON value (its ~80 leaves as separate values cost more than the rest).
     _add_property(static, "config", {"json": json.dumps(cfg.model_dump(mode="json"), sort_keys=True)})
     _add_property(static, "summary", _any_values({k: v for k, v in summary.items() if k not in TIMING_KEYS}))

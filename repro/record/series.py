@@ -127,12 +127,14 @@ class _TemporalBatch:
         self.fields.append(_field(entity, meta, list_type))
         self.arrays.append(col)
 
-    def send(self, rec: rr.RecordingStream) -> None:
-        """Send the columns added so far (the file sink starts encoding them), then start afresh."""
+    def take(self) -> pa.RecordBatch | None:
+        """The columns added so far as one record batch (None if there are none), then start afresh."""
+        batch = None
         if self.arrays:
             schema = pa.schema([self._time, *self.fields])
-            rec.send_record_batch(pa.RecordBatch.from_arrays([self._t, *self.arrays], schema=schema), index=TIMELINE)
+            batch = pa.RecordBatch.from_arrays([self._t, *self.arrays], schema=schema)
         self.fields, self.arrays = [], []
+        return batch
 
 
 class _StaticBatch:
@@ -165,12 +167,11 @@ class _StaticBatch:
     def extend(self, columns: Iterable[tuple[pa.Field, pa.Array]]) -> None:
         self.columns.extend(columns)
 
-    def send(self, rec: rr.RecordingStream) -> None:
-        """Send what was added so far, then start afresh."""
-        rr.send_chunks(self.chunks, recording=rec)
-        if self.columns:
-            rr.send_chunks(_static_chunks(self.columns), recording=rec)
+    def take(self) -> tuple[rr.chunk.Chunk, ...]:
+        """What was added so far as static chunks, then start afresh."""
+        chunks = tuple(self.chunks) + (_static_chunks(self.columns) if self.columns else ())
         self.columns, self.chunks = [], []
+        return chunks
 
 
 def _static_chunks(columns: Iterable[tuple[pa.Field, pa.Array]]) -> tuple[rr.chunk.Chunk, ...]:
