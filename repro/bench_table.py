@@ -25,14 +25,19 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
         t.add_row(row["terrain"], row["backend"], _f(r["bare_mj_step_per_s"][row["terrain"]]), _f(row["physics_steps_per_s"]),
                   _f(row["control_steps_per_s"]), _f(row["real_time_factor"]), _f(row["overhead_ratio"]))  # fmt: skip
     console.print(t)
-    t = Table("terrain", "run", "+wall", "quartiles", "+CPU", "write alone", "= parts", "+ Rerun's part", "(% of run)", "file",
-              title="recording: a run with vs without its .rrd (median of pairs; CPU: all threads); the write alone, "
-                    "and split: building its parts, then sending them (Rerun: encode, compress, write)")  # fmt: skip
+    t = Table("terrain", "run", "+wall", "quartiles", "+CPU", "file",
+              title="recording: a run with vs without its .rrd (median of pairs; CPU: all threads)")  # fmt: skip
     for row in r["recording"]:
         lo, hi = row["overhead_pct_quartiles"]
         t.add_row(row["terrain"], f"{row['run_wall_s']:.3f} s", f"{row['overhead_pct']:+.1f} %", f"{lo:+.0f}..{hi:+.0f} %",
-                  f"{row['cpu_overhead_pct']:+.1f} %", f"{1000 * row['write_alone_s']:.0f} ms", f"{1000 * row['build_parts_s']:.0f} ms",
-                  f"{1000 * row['rerun_alone_s']:.0f} ms", f"{row['rerun_alone_pct']:.1f} %", f"{row['file_mb']:.1f} MB")  # fmt: skip
+                  f"{row['cpu_overhead_pct']:+.1f} %", f"{row['file_mb']:.1f} MB")  # fmt: skip
+    console.print(t)
+    t = Table("terrain", "write", "its parts", "Rerun's part", "Rerun's part / run",
+              title="recording: the write alone, then in two halves: building its parts, Rerun sending them "
+                    "(the SDK calls, encoding, LZ4, the file)")  # fmt: skip
+    for row in r["recording"]:
+        t.add_row(row["terrain"], f"{1000 * row['write_alone_s']:.1f} ms", f"{1000 * row['build_parts_s']:.1f} ms",
+                  f"{1000 * row['rerun_alone_s']:.1f} ms", f"{row['rerun_alone_pct']:.1f} %")  # fmt: skip
     console.print(t)
     t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δslip", "converged",
               title="timestep study: metrics at dt vs dt/2 (relative differences)")  # fmt: skip
