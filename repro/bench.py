@@ -250,7 +250,8 @@ def driver_memory(small: int, large: int, duration: float) -> dict[str, float]:
 
 
 def worker_memory(small: int, large: int, duration: float) -> dict[str, float]:
-    """Peak worker RSS of 2-worker recorded sweeps (repro.store.execute.RECORDED_RUNS_PER_WORKER)."""
+    """Peak worker RSS of 2-worker recorded sweeps: the smaller gives each worker the runs of one worker
+    lifetime (repro.store.execute.RECORDED_RUNS_PER_WORKER), the larger ten lifetimes."""
     a = _sweep_in_subprocess(small, 2, duration, record=True)
     b = _sweep_in_subprocess(large, 2, duration, record=True)
     return {"runs_small": small, "worker_rss_small_mb": a["worker_peak_rss_mb"], "runs_large": large,
@@ -274,7 +275,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "timestep_study": timestep_study(1.0 if quick else 10.0, (5.0, 1.0) if quick else TIMESTEPS_MS),
         "scaling": scaling(4 if quick else 40, 0.5 if quick else 20.0),
         "driver_memory": driver_memory(2 if quick else 10, 4 if quick else 200, 0.2),
-        "worker_memory": worker_memory(2 if quick else 20, 4 if quick else 100, 0.5 if quick else 20.0),
+        "worker_memory": worker_memory(2 if quick else 40, 4 if quick else 200, 0.5 if quick else 20.0),
     }
     out["chosen_timestep_ms"] = chosen_timestep(out["timestep_study"])
     return out
