@@ -182,9 +182,10 @@ class WorkerPeakRss(threading.Thread):
             for pid in below:
                 try:
                     rss = [l for l in Path(f"/proc/{pid}/status").read_text().splitlines() if l.startswith("VmRSS:")]
-                    self.peak_mb = max(self.peak_mb, int(rss[0].split()[1]) / 1024) if rss else self.peak_mb
                 except OSError:
-                    pass
+                    continue
+                if rss:  # none for a zombie
+                    self.peak_mb = max(self.peak_mb, int(rss[0].split()[1]) / 1024)
 
     def stop(self) -> float:
         self._stop_event.set()

@@ -121,13 +121,13 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
     # no fork of this process, which may hold threads: rich's progress refresh).
     ctx = get_context("forkserver")
     ctx.set_forkserver_preload(["repro.store.execute"])
-    recycle = RECORDED_RUNS_PER_WORKER if record else None
-    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=recycle) as pool:
+    workers, recycle = max(1, jobs), RECORDED_RUNS_PER_WORKER if record else None
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle) as pool:
         queue = list(runs)
         inflight: set[Future] = set()
         try:
             while queue or inflight:
-                while queue and len(inflight) < 2 * jobs:  # bounded: the driver never holds the whole grid
+                while queue and len(inflight) < 2 * workers:  # bounded: the driver never holds the whole grid
                     run = queue.pop(0)
                     inflight.add(
                         pool.submit(
