@@ -6,9 +6,12 @@ from pathlib import Path
 from typing import Iterable
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.text import Text
 
-from repro.config.experiment import PlannedRun, expand, load_experiment, with_overrides
+from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
+from repro.config.files import ConfigError
 from repro.config.schema import ExperimentConfig
 from repro.store.execute import (
     ExperimentOutcome,
@@ -17,23 +20,40 @@ from repro.store.execute import (
     plan_pending,
     write_experiment_summary,
 )
-from repro.store.runstore import RunStore, run_id
+from repro.store.runstore import MANIFEST_FILE, RunStore, run_id
+
+
+class Interrupted(Exception):
+    """Ctrl-C during a sweep: the runs finished so far are kept (a rerun resumes)."""
+
+    def __init__(self, finished: int, total: int):
+        super().__init__(f"interrupted: {finished} runs finished, rerun to resume")
+        self.finished, self.total = finished, total
 
 
 def resolve_experiments(
-    name: str, duration: float | None = None, seeds: int | None = None, sets: list[str] | None = None
+    name: str,
+    duration: float | None = None,
+    seeds: int | None = None,
+    sets: list[str] | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> list[ExperimentConfig]:
-    """The experiment and, depth first, the experiments it includes; overrides apply to each."""
+    """The experiment and, depth first, the experiments it includes; overrides apply to each.
+
+    Include cycles are refused by load_experiment (which validates the whole include tree first)."""
     seen: dict[str, ExperimentConfig] = {}
+    visited: set[str] = set()
+    root = load_experiment(name, max_runs)  # validates every included file, refuses cycles
 
-    def visit(n: str) -> None:
-        exp = load_experiment(n)
+    def visit(exp: ExperimentConfig) -> None:
         for inc in exp.include:
-            visit(inc)
+            if inc not in visited:
+                visited.add(inc)
+                visit(load_experiment(inc, max_runs))
         if exp.name not in seen and (exp.sweep or not exp.include):
-            seen[exp.name] = with_overrides(exp, duration, seeds, sets)
+            seen[exp.name] = with_overrides(exp, duration, seeds, sets, max_runs)
 
-    visit(name)
+    visit(root)
     return list(seen.values())
 
 
@@ -49,15 +69,25 @@ def run_experiment(
     executor: str = "local",
     address: str | None = None,
     console: Console | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> list[ExperimentOutcome]:
+    """Run every planned run that is not complete in the store. A damaged run (its manifest does not verify)
+    is redone, and said so on the console. Ctrl-C raises Interrupted once the runs in flight are written."""
     console = console or Console(stderr=True)
     store = RunStore(out)
-    experiments = resolve_experiments(name, duration, seeds, sets)
+    experiments = resolve_experiments(name, duration, seeds, sets, max_runs)
+    total = sum(grid_size(exp) for exp in experiments)
+    if total > max_runs:
+        raise ConfigError(f"{name}: {total} runs over its included experiments "
+                          f"({', '.join(f'{e.name} {grid_size(e)}' for e in experiments)}), "
+                          f"more than the limit of {max_runs} (raise it with --max-runs)")
     store.prepare()
-    planned: list[PlannedRun] = [run for exp in experiments for run in expand(exp)]
+    planned: list[PlannedRun] = [run for exp in experiments for run in expand(exp, max_runs=max_runs)]
     for exp in experiments:
         store.clean_temporaries(exp.name)
-    pending, done = plan_pending(planned, store, force)
+    pending, done, damaged = plan_pending(planned, store, force)
+    for d in damaged:
+        console.print(Text("redoing damaged run ", style="yellow") + Text(d.line()), highlight=False, soft_wrap=True)
     outcomes = {
         exp.name: ExperimentOutcome(exp.name, total=0, reused=0, ran=0) for exp in experiments
     }
@@ -70,24 +100,33 @@ def run_experiment(
             outcomes[s["experiment"]].failed.append(s)
 
     if pending:
-        results = _executor(executor, jobs, pending, store, record, address)
-        with Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
-            console=console, transient=False,
-        ) as progress:  # fmt: skip
-            task = progress.add_task(f"{name}: runs", total=len(planned), completed=len(done))
-            for summary in results:
-                o = outcomes[summary["experiment"]]
-                o.ran += 1
-                o.summaries.append(summary)
-                if is_failure(summary):
-                    o.failed.append(summary)
-                progress.advance(task)
+        try:
+            results = _executor(executor, jobs, pending, store, record, address)
+            with Progress(
+                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
+                console=console, transient=False,
+            ) as progress:  # fmt: skip
+                task = progress.add_task(f"{escape(name)}: runs", total=len(planned), completed=len(done))
+                for summary in results:
+                    o = outcomes[summary["experiment"]]
+                    o.ran += 1
+                    o.summaries.append(summary)
+                    if is_failure(summary):
+                        o.failed.append(summary)
+                    progress.advance(task)
+        except KeyboardInterrupt:  # the pool has let the runs in flight finish: count what is in the store
+            finished = sum(1 for r in planned if (store.run_dir(r.experiment, run_id(r.config)) / MANIFEST_FILE).is_file())
+            _write_summaries(store, experiments, planned)
+            raise Interrupted(finished, len(planned)) from None
+    _write_summaries(store, experiments, planned)
+    return list(outcomes.values())
+
+
+def _write_summaries(store: RunStore, experiments: list[ExperimentConfig], planned: list[PlannedRun]) -> None:
     for exp in experiments:
         ids = {run_id(r.config) for r in planned if r.experiment == exp.name}
         write_experiment_summary(store, exp.name, ids)
-    return list(outcomes.values())
 
 
 def _executor(kind: str, jobs: int, runs: list[PlannedRun], store: RunStore, record: bool, address: str | None):

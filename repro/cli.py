@@ -24,43 +24,74 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _unwritable(folder: Path) -> str | None:
+    """Why a folder cannot be made or written, checked without writing anything (None: it can)."""
+    import os
+
+    path = folder
+    while not path.exists():
+        if path.parent == path:
+            break
+        path = path.parent
+    if not path.is_dir():
+        return "Not a directory"
+    if not os.access(path, os.W_OK | os.X_OK):
+        return "Permission denied"
+    return None
+
+
 @app.command()
 def run(
     experiment: Annotated[str, typer.Argument(help="experiment name in experiments/ or a path to a .yaml file")],
     out_dir: Annotated[Path, typer.Option("--out", help="run store folder")] = DEFAULT_RUNS,
-    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", help="parallel runs (default: cores)")] = None,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", help="parallel runs (default and most: cores)")] = None,
     force: Annotated[bool, typer.Option("--force", help="rerun runs that exist")] = False,
     duration: Annotated[Optional[float], typer.Option(help="override base.duration [s]")] = None,
-    seeds: Annotated[Optional[int], typer.Option(help="sweep seeds 0..N-1")] = None,
+    seeds: Annotated[Optional[int], typer.Option(help="sweep seeds 0..N-1 (at most 1000)")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="dotted.path=value (repeatable)")] = None,
     record: Annotated[bool, typer.Option("--record/--no-record", help="write recording.rrd per run")] = True,
     executor: Annotated[str, typer.Option(help="local | ray")] = "local",
     address: Annotated[Optional[str], typer.Option(help="Ray cluster address (auto | HOST:PORT)")] = None,
+    max_runs: Annotated[Optional[int], typer.Option("--max-runs", help="refuse sweeps above this many runs (default 10000)")] = None,
 ) -> None:
-    """Run an experiment (all its sweep points) into the run store; finished runs are reused."""
-    from repro.api import run_experiment
+    """Run an experiment (all its sweep points) into the run store; finished runs are reused, damaged ones redone."""
+    from repro.api import Interrupted, run_experiment
+    from repro.config.experiment import MAX_RUNS
     from repro.config.files import ConfigError
-    from repro.store.execute import default_jobs
+    from repro.store.execute import default_jobs, max_jobs
 
     if jobs is not None and jobs < 1:
         _fail(f"--jobs {jobs}: must be at least 1")
+    if max_runs is not None and max_runs < 1:
+        _fail(f"--max-runs {max_runs}: must be at least 1")
+    if jobs is not None and jobs > max_jobs() and not address:
+        err.print(Text(f"note: --jobs {jobs}: using {max_jobs()} workers (one per core of this machine)"),
+                  highlight=False, soft_wrap=True)
+        jobs = max_jobs()
     try:
         outcomes = run_experiment(
             experiment, out_dir, jobs or default_jobs(), force=force, record=record, duration=duration,
             seeds=seeds, sets=set_, executor=executor, address=address, console=err,
+            max_runs=max_runs or MAX_RUNS,
         )  # fmt: skip
     except ConfigError as exc:
         _fail(str(exc))
-    except (ImportError, ConnectionError, ValueError) as exc:
+    except Interrupted as exc:
+        err.print(Text(str(exc)), highlight=False, soft_wrap=True)
+        raise typer.Exit(130)
+    except KeyboardInterrupt:  # a second Ctrl-C while the runs in flight finish
+        err.print(Text("interrupted: rerun to resume"), highlight=False, soft_wrap=True)
+        raise typer.Exit(130)
+    except (ImportError, ConnectionError, ValueError, OSError) as exc:
         _fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     failed = []
     for o in outcomes:
         falls = sum(1 for s in o.summaries if s.get("fell"))
         out.print(
-            f"{o.experiment}: {o.total} runs ({o.ran} simulated, {o.reused} reused), {falls} fell, "
-            f"{len(o.failed)} failed -> {out_dir / o.experiment}",
-            highlight=False,
-        )
+            Text(f"{o.experiment}: {o.total} runs ({o.ran} simulated, {o.reused} reused), {falls} fell, "
+                 f"{len(o.failed)} failed -> {out_dir / o.experiment}"),
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
         failed.extend(o.failed)
     if failed:
         for s in failed:
@@ -92,22 +123,19 @@ def schema() -> None:
 
 @app.command("list")
 def list_() -> None:
-    """The experiments in experiments/ with their descriptions and run counts."""
+    """The experiments in experiments/ with their descriptions and run counts (an invalid file is shown as such)."""
     from repro.api import resolve_experiments
-    from repro.config.experiment import expand, list_experiments
+    from repro.config.experiment import grid_size, list_experiments, load_experiment
     from repro.config.files import ConfigError
 
     table = Table("experiment", "runs", "description")
     for path in list_experiments():
         try:
-            exps = resolve_experiments(path.stem)
-            n = sum(len(expand(e)) for e in exps)
-            from repro.config.experiment import load_experiment
-
-            desc = load_experiment(path.stem).description
+            desc = Text(load_experiment(path.stem).description)
+            n = str(sum(grid_size(e) for e in resolve_experiments(path.stem)))
         except ConfigError as exc:
-            n, desc = "-", f"[red]invalid:[/red] {str(exc).splitlines()[0]}"
-        table.add_row(path.stem, str(n), desc)
+            n, desc = "-", Text("invalid: ", style="red") + Text(str(exc).splitlines()[0])
+        table.add_row(Text(path.stem), n, desc)
     out.print(table)
 
 
@@ -150,25 +178,85 @@ def view(
 def report(
     runs_dir: Annotated[Path, typer.Option("--runs", help="run store folder (the --out of repro run)")] = DEFAULT_RUNS,
     out_dir: Annotated[Path, typer.Option("--out", help="report folder: REPORT.md, figures/, tables/")] = Path("reports"),
+    skip_damaged: Annotated[bool, typer.Option("--skip-damaged", help="leave damaged runs out instead of refusing")] = False,
 ) -> None:
-    """Build the report (figures, tables, claims) from stored runs; simulates nothing."""
+    """Build the report (figures, tables, claims) from stored runs; simulates nothing, never reads a damaged run."""
     from repro.report.build import build_report
     from repro.report.claims import ClaimError
+    from repro.report.data import EXPERIMENTS
+    from repro.report.sensitivity import EXPERIMENTS as SENSITIVITY_EXPERIMENTS
+    from repro.store.verify import has_runs, report_problems
 
     if not runs_dir.is_dir():
         _fail(f"{runs_dir}: no such run store (make runs with `repro run paper --out {runs_dir}`)")
+    if (problem := _unwritable(out_dir)) is not None:
+        _fail(f"--out {out_dir}: cannot write the report ({problem})")
+    if not has_runs(runs_dir):
+        _fail(f"{runs_dir}: no runs in this store, nothing written (make runs with `repro run paper --out {runs_dir}`)")
+    damaged = report_problems(runs_dir, {**EXPERIMENTS, **SENSITIVITY_EXPERIMENTS})
+    if damaged and not skip_damaged:
+        hint = f"damaged, nothing written: `repro verify --runs {runs_dir} --repair`, or --skip-damaged"
+        _fail("\n".join(f"{p.line()} ({hint})" for p in damaged))
+    for p in damaged:
+        err.print(Text("skipped damaged: ", style="yellow") + Text(p.line()), highlight=False, soft_wrap=True)
     try:
         result = build_report(runs_dir, out_dir)
     except ClaimError as exc:
         _fail(str(exc))
     except OSError as exc:
+        where = Path(exc.filename) if getattr(exc, "filename", None) else None
+        if where is not None and runs_dir.resolve() in where.resolve().parents:
+            _fail(f"{where}: cannot be read ({exc.strerror or exc}); check the store with `repro verify --runs {runs_dir}`")
         _fail(f"--out {out_dir}: cannot write the report ({exc.strerror or exc})")
-    out.print(f"wrote {result.report} ({len(result.figures)} figures, {len(result.written)} files in {out_dir})",
-              highlight=False)
+    out.print(Text(f"wrote {result.report} ({len(result.figures)} figures, {len(result.written)} files in {out_dir})"),
+              highlight=False, soft_wrap=True)
     for c in result.claims:
-        out.print(f"  {c.id}: {c.verdict}", highlight=False)
+        out.print(Text(f"  {c.id}: {c.verdict}"), highlight=False)
     for m in result.missing:
-        err.print(f"[yellow]missing:[/yellow] {m.line()}", highlight=False, soft_wrap=True)
+        err.print(Text("missing: ", style="yellow") + Text(m.line()), highlight=False, soft_wrap=True)
+
+
+@app.command()
+def verify(
+    runs_dir: Annotated[Path, typer.Option("--runs", help="run store folder (the --out of repro run)")] = DEFAULT_RUNS,
+    repair: Annotated[bool, typer.Option("--repair", help="redo damaged runs, rebuild damaged tables, remove stale temporaries")] = False,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", help="parallel reruns with --repair (default: 1)")] = None,
+) -> None:
+    """Check every run folder of a store against its manifest, and every experiment table; exit 1 if damaged."""
+    from repro.store.execute import max_jobs
+    from repro.store.verify import check_store, repair_store
+
+    if not runs_dir.is_dir():
+        _fail(f"{runs_dir}: no such run store")
+    if jobs is not None and jobs < 1:
+        _fail(f"--jobs {jobs}: must be at least 1")
+    check = check_store(runs_dir)
+    for p in check.problems:
+        err.print(Text("damaged: ", style="red") + Text(p.line()), highlight=False, soft_wrap=True)
+    n_tables = sum(len(v) for v in check.damaged_tables.values())
+    out.print(Text(f"{runs_dir}: {check.verified} runs verified, {len(check.damaged_runs)} damaged, "
+                   f"{n_tables} damaged tables, {len(check.stale_temporaries)} stale temporary folders"),
+              highlight=False, soft_wrap=True)  # fmt: skip
+    if not repair:
+        if not check.ok:
+            err.print(Text(f"repair with `repro verify --runs {runs_dir} --repair`"), highlight=False, soft_wrap=True)
+            raise typer.Exit(1)
+        return
+    try:
+        rep = repair_store(check, jobs=min(jobs or 1, max_jobs()))
+    except KeyboardInterrupt:
+        err.print(Text("interrupted: rerun `repro verify --repair` to resume"), highlight=False)
+        raise typer.Exit(130)
+    for name in rep.redone:
+        out.print(Text(f"redone: {name}"), highlight=False, soft_wrap=True)
+    for exp in rep.tables:
+        out.print(Text(f"rebuilt: {runs_dir / exp}/summary.parquet, summary.csv"), highlight=False, soft_wrap=True)
+    for line in rep.failed:
+        err.print(Text("not repaired: ", style="red") + Text(line), highlight=False, soft_wrap=True)
+    if rep.cleaned:
+        out.print(Text(f"removed {rep.cleaned} stale temporary folders"), highlight=False)
+    if rep.failed:
+        raise typer.Exit(1)
 
 
 @app.command()

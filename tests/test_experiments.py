@@ -23,7 +23,7 @@ BAD = Path(__file__).parent / "bad_experiments"
 # file -> a fragment the one-line error must contain (besides the file name)
 EXPECTED = {
     "key_typo.yaml": "base.controler: unknown field",
-    "wrong_type.yaml": "base.duration: Input should be a valid number",
+    "wrong_type.yaml": "base.duration: Input should be a number",
     "negative_duration.yaml": "base.duration: Input should be greater than 0",
     "mu_out_of_range.yaml": "base.swing.mu: Input should be less than or equal to 0.2",
     "timestep_not_dividing.yaml": "does not divide the control period",

@@ -8,15 +8,21 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
-from repro.config.files import EXPERIMENTS_DIR, ConfigError, read_yaml, resolve_named
+from repro.config.files import EXPERIMENTS_DIR, ConfigError, parse_yaml, read_yaml_lines, resolve_named
 from repro.config.schema import ExperimentConfig, RunConfig
+
+# Limits of one experiment (the shipped ones: paper 140 runs, sensitivity 756). The grid's size is
+# computed from the axes' lengths before anything is expanded; `repro run --max-runs N` raises it.
+MAX_RUNS = 10_000
+MAX_SEEDS = 1_000
 
 
 @dataclass(frozen=True)
@@ -26,35 +32,14 @@ class PlannedRun:
     axes: dict[str, Any]  # the sweep values that made this run, for the summary table
 
 
-def _line_index(path: Path) -> dict[tuple, int]:
-    """(key, key, ...) -> 1-based YAML line, for error messages."""
-    try:
-        root = yaml.compose(path.read_text(encoding="utf-8"), Loader=yaml.SafeLoader)
-    except Exception:  # the file was already parsed once; this is best effort
-        return {}
-    out: dict[tuple, int] = {}
-
-    def walk(node: Any, prefix: tuple) -> None:
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                key = prefix + (k.value,)
-                out[key] = k.start_mark.line + 1
-                walk(v, key)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, v in enumerate(node.value):
-                out[prefix + (i,)] = v.start_mark.line + 1
-                walk(v, prefix + (i,))
-
-    if root is not None:
-        walk(root, ())
-    return out
-
-
 def format_validation_error(exc: ValidationError, source: str, lines: dict[tuple, int] | None = None) -> str:
     """One line per problem: SOURCE[:LINE]: dotted.path: reason."""
     msgs = []
     for err in exc.errors():
         loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in ("flat", "uneven")))
+        if err["type"] == "strict_scalar":  # a bool for a number or the reverse (schema.Strict): name the field
+            loc += tuple(int(p) if p.isdigit() else p for p in err["ctx"]["field"].split("."))
+            err = {**err, "msg": err["ctx"]["reason"]}
         line = None
         if lines:
             for n in range(len(loc), 0, -1):  # nearest enclosing key that has a line
@@ -72,27 +57,72 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict[tuple
     return "\n".join(msgs)
 
 
-def load_experiment(name_or_path: str) -> ExperimentConfig:
+def grid_size(exp: ExperimentConfig) -> int:
+    """Number of runs of the sweep, without expanding it."""
+    return math.prod(len(v) for v in exp.sweep.values())
+
+
+def check_grid(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None = None,
+               max_runs: int = MAX_RUNS) -> None:
+    """Refuse a sweep larger than max_runs (before expansion) and repeated values on an axis."""
+    n = grid_size(exp)
+    if n > max_runs:
+        line = (lines or {}).get(("sweep",))
+        where = f"{source}:{line}" if line else source
+        sizes = " x ".join(f"{len(v)} {a}" for a, v in exp.sweep.items())
+        raise ConfigError(f"{where}: sweep: {n} runs ({sizes}), more than the limit of {max_runs} "
+                          f"(raise it with --max-runs)")
+    for axis, values in exp.sweep.items():
+        seen: dict[str, Any] = {}
+        for v in values:
+            key = json.dumps(v, sort_keys=True, default=str)
+            if key in seen:
+                line = (lines or {}).get(("sweep", axis))
+                where = f"{source}:{line}" if line else source
+                raise ConfigError(f"{where}: sweep.{axis}: value {v!r} is repeated (each sweep point is one run)")
+            seen[key] = v
+
+
+def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[Path, ...] = ()) -> ExperimentConfig:
     path = resolve_named(name_or_path, EXPERIMENTS_DIR, "experiment")
-    data = read_yaml(path)
+    key = path.resolve()
+    if key in _stack:
+        chain = " -> ".join(p.name for p in (*_stack[_stack.index(key):], key))
+        raise ConfigError(f"{path}: include cycle: {chain}")
+    data, lines = read_yaml_lines(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of experiment fields, got {type(data).__name__}")
     try:
         exp = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, str(path), _line_index(path))) from None
+        raise ConfigError(format_validation_error(exc, str(path), lines)) from None
     except ConfigError as exc:  # raised while reading a referenced terrain file
         raise ConfigError(f"{path}: {exc}") from None
+    _check_registered_name(exp, path, lines)
+    check_grid(exp, str(path), lines, max_runs)
     # Validate every grid point now, so a bad sweep value is reported before anything runs.
-    expand(exp, source=str(path), lines=_line_index(path))
+    expand(exp, source=str(path), lines=lines, max_runs=max_runs)
     for inc in exp.include:
         try:
-            load_experiment(inc)
+            load_experiment(inc, max_runs, (*_stack, key))
         except ConfigError as exc:
-            line = _line_index(path).get(("include",))
+            first = str(exc).splitlines()[0]
+            if "include cycle:" in first:  # named once, by the file that closes the cycle
+                raise ConfigError(first) from None
+            line = lines.get(("include",))
             where = f"{path}:{line}" if line else str(path)
-            raise ConfigError(f"{where}: include: {str(exc).splitlines()[0]}") from None
+            raise ConfigError(f"{where}: include: {first}") from None
     return exp
+
+
+def _check_registered_name(exp: ExperimentConfig, path: Path, lines: dict[tuple, int]) -> None:
+    """A file outside experiments/ may not take the name of one inside: they would share a store folder."""
+    registered = EXPERIMENTS_DIR / f"{exp.name}.yaml"
+    if registered.is_file() and registered.resolve() != path.resolve():
+        line = lines.get(("name",))
+        where = f"{path}:{line}" if line else str(path)
+        raise ConfigError(f"{where}: name: '{exp.name}' belongs to experiments/{exp.name}.yaml "
+                          "(runs would mix with its runs in the store); choose another name")
 
 
 def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -121,11 +151,16 @@ def expand(
     exp: ExperimentConfig,
     source: str = "<experiment>",
     lines: dict[tuple, int] | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> list[PlannedRun]:
-    """The sweep axes' cartesian product applied to the base run, each point validated."""
+    """The sweep axes' cartesian product applied to the base run, each point validated.
+
+    Refuses (ConfigError) a grid above max_runs, before expanding it, and two points that are one run."""
+    check_grid(exp, source, lines, max_runs)
     base = exp.base.model_dump(mode="json")
     axes = list(exp.sweep.items())
     runs = []
+    seen: dict[str, dict[str, Any]] = {}
     for values in itertools.product(*(v for _, v in axes)):
         data = copy.deepcopy(base)
         point = {}
@@ -146,6 +181,13 @@ def expand(
                 "\n".join(f"{prefix}: sweep point ({where}): {m.split(': ', 1)[1]}" for m in text.splitlines())
             ) from None
         resolved = cfg.model_dump(mode="json")
+        key = json.dumps(resolved, sort_keys=True)
+        if key in seen:
+            def show(p: dict[str, Any]) -> str:
+                return ", ".join(f"{a}={v!r}" for a, v in p.items())
+
+            raise ConfigError(f"{source}: sweep points ({show(seen[key])}) and ({show(point)}) are the same run")
+        seen[key] = point
         runs.append(PlannedRun(exp.name, cfg, {axis: _get_dotted(resolved, axis) for axis in point}))
     return runs
 
@@ -159,8 +201,8 @@ def parse_override(item: str) -> tuple[str, Any]:
     if not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set {item!r}: empty field name")
     try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+        value, _ = parse_yaml(raw, f"--set {item}")
+    except ConfigError:
         raise ConfigError(f"--set {item!r}: value is not valid YAML") from None
     return key, value
 
@@ -170,6 +212,7 @@ def with_overrides(
     duration: float | None = None,
     seeds: int | None = None,
     sets: list[str] | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> ExperimentConfig:
     """Command-line overrides go through the same validation as the file."""
     data = exp.model_dump(mode="json")
@@ -181,6 +224,8 @@ def with_overrides(
     if seeds is not None:
         if seeds < 1:
             raise ConfigError(f"--seeds {seeds}: must be at least 1")
+        if seeds > MAX_SEEDS:
+            raise ConfigError(f"--seeds {seeds}: more than the limit of {MAX_SEEDS}")
         data["sweep"]["seed"] = list(range(seeds))
     for item in sets or []:
         key, value = parse_override(item)
@@ -193,7 +238,7 @@ def with_overrides(
         out = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, "command line")) from None
-    expand(out, source="command line")
+    expand(out, source="command line", max_runs=max_runs)
     return out
 
 

@@ -1,4 +1,9 @@
-"""Where experiment and terrain files live, and how they are read (safely)."""
+"""Where experiment and terrain files live, and how they are read (safely).
+
+YAML is read with a hardened safe loader: no object construction, no duplicate keys, and limits on
+the file size, the nesting depth and the number of nodes its aliases expand to (a "billion laughs"
+file is refused in milliseconds instead of exhausting memory).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from yaml.constructor import ConstructorError
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 EXPERIMENTS_DIR = PROJECT_ROOT / "experiments"
@@ -14,29 +20,151 @@ TERRAINS_DIR = PROJECT_ROOT / "terrains"
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
 
+# Limits of a configuration file (the shipped ones are < 4 KB, < 6 levels deep, < 300 nodes).
+MAX_YAML_BYTES = 256 * 1024
+MAX_YAML_DEPTH = 32
+MAX_YAML_NODES = 100_000  # after alias expansion: what the validation would walk
+
 
 class ConfigError(ValueError):
     """A problem with a configuration file or override; str() is the one-line message."""
 
 
-def read_yaml(path: Path) -> Any:
-    """yaml.safe_load (no object construction); errors name the file and line."""
+class _LimitError(yaml.YAMLError):
+    def __init__(self, problem: str, mark: Any = None):
+        super().__init__(problem)
+        self.problem, self.problem_mark = problem, mark
+
+
+class SafeLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses duplicate keys and documents nested deeper than MAX_YAML_DEPTH."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _LimitError(f"nested deeper than {MAX_YAML_DEPTH} levels", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                    key = (key_node.tag, key_node.value)
+                    if key in seen:
+                        raise _LimitError(
+                            f"duplicate key '{key_node.value}' (first on line {seen[key]})", key_node.start_mark
+                        )
+                    seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.2 floats: PyYAML (YAML 1.1) reads 1e-3 and 1.0e12 as strings, which a number field refuses.
+SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9_]+|[0-9][0-9_]*)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def expanded_size(root: Any, limit: int = MAX_YAML_NODES) -> int:
+    """Number of nodes the document has once every alias is expanded (memoized, stops past limit)."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in sizes:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            sizes[id(node)] = 1
+            continue
+        children = [c for kv in node.value for c in kv] if isinstance(node, yaml.MappingNode) else list(node.value)
+        if children_done:
+            sizes[id(node)] = min(limit + 1, 1 + sum(sizes.get(id(c), 0) for c in children))
+        else:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes.get(id(root), 0)
+
+
+def line_index(root: Any) -> dict[tuple, int]:
+    """(key, key, ...) -> 1-based line of a composed document, each node walked once (aliases too)."""
+    out: dict[tuple, int] = {}
+    seen: set[int] = set()
+    stack: list[tuple[Any, tuple]] = [(root, ())]
+    while stack:
+        node, prefix = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                key = prefix + (k.value,)
+                out.setdefault(key, k.start_mark.line + 1)
+                stack.append((v, key))
+        elif isinstance(node, yaml.SequenceNode):
+            for i, v in enumerate(node.value):
+                out.setdefault(prefix + (i,), v.start_mark.line + 1)
+                stack.append((v, prefix + (i,)))
+    return out
+
+
+def _read_text(path: Path) -> str:
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+    except (IsADirectoryError, PermissionError, OSError) as exc:
         raise ConfigError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(f"{path}: file is larger than {MAX_YAML_BYTES // 1024} KB (the limit of a configuration file)")
     try:
-        data = yaml.safe_load(text)
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: cannot read (not UTF-8 text)") from None
+
+
+def parse_yaml(text: str, source: str) -> tuple[Any, dict[tuple, int]]:
+    """(data, line index) of one YAML document, within the limits; errors name source and line."""
+    loader = SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None, {}
+        if expanded_size(root) > MAX_YAML_NODES:
+            raise _LimitError(f"aliases expand to more than {MAX_YAML_NODES} nodes", root.start_mark)
+        data = loader.construct_document(root)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{path}{where}: invalid YAML: {problem}") from None
+        raise ConfigError(f"{source}{where}: invalid YAML: {problem}") from None
+    except RecursionError:  # not reachable within MAX_YAML_DEPTH; a last guard
+        raise ConfigError(f"{source}: invalid YAML: nested too deeply") from None
+    finally:
+        loader.dispose()
+    return data, line_index(root)
+
+
+def read_yaml_lines(path: Path) -> tuple[Any, dict[tuple, int]]:
+    """The file's data and its line index; errors name the file and line."""
+    data, lines = parse_yaml(_read_text(path), str(path))
     if data is None:
         raise ConfigError(f"{path}: file is empty")
-    return data
+    return data, lines
+
+
+def read_yaml(path: Path) -> Any:
+    """Safe YAML (no object construction, limits above); errors name the file and line."""
+    return read_yaml_lines(path)[0]
 
 
 def resolve_named(name_or_path: str, folder: Path, kind: str) -> Path:

@@ -6,15 +6,71 @@ reason, in `repro.assumptions`. Unknown keys are rejected everywhere (``extra="f
 
 from __future__ import annotations
 
+import types
+import typing
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 CONTROLLER_NAMES = ("proposed", "trajectory", "vmc_fixed_swing")
 
 
+def _scalar_kinds(annotation: Any) -> set[str]:
+    """'number' / 'bool' / 'other' for each alternative of a field's type (tuples: their elements)."""
+    origin = typing.get_origin(annotation)
+    if origin is Annotated:
+        return _scalar_kinds(typing.get_args(annotation)[0])
+    if origin in (Union, types.UnionType):
+        return set().union(*(_scalar_kinds(a) for a in typing.get_args(annotation)))
+    if annotation is bool:
+        return {"bool"}
+    if annotation in (int, float):
+        return {"number"}
+    if annotation is type(None):
+        return {"none"}
+    return {"other"}
+
+
+def _strict_scalar(value: Any, kinds: set[str]) -> str | None:
+    """Why value is not acceptable for a field of these kinds (None: acceptable)."""
+    if value is None or "other" in kinds:
+        return None
+    if "number" in kinds and "bool" not in kinds and (isinstance(value, bool) or not isinstance(value, (int, float))):
+        return f"Input should be a number, not {type(value).__name__} {value!r}"
+    if "bool" in kinds and "number" not in kinds and not isinstance(value, bool):
+        return f"Input should be true or false, not {type(value).__name__} {value!r}"
+    return None
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    """Unknown keys are errors, floats are finite, booleans are not numbers and numbers not booleans."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_number_coercion(cls, data: Any) -> Any:
+        """error type strict_scalar, its context naming the field (the message is reported as field: reason)."""
+        if not isinstance(data, dict):
+            return data
+        for name, value in data.items():
+            field = cls.model_fields.get(name) if isinstance(name, str) else None
+            if field is None:
+                continue
+            annotation = field.annotation
+            problem = None
+            if typing.get_origin(annotation) is tuple and isinstance(value, (list, tuple)):
+                for i, (arg, item) in enumerate(zip(typing.get_args(annotation), value)):
+                    problem = _strict_scalar(item, _scalar_kinds(arg))
+                    if problem:
+                        name, problem = f"{name}.{i}", problem
+                        break
+            else:
+                problem = _strict_scalar(value, _scalar_kinds(annotation))
+            if problem:
+                raise PydanticCustomError("strict_scalar", "{field}: {reason}", {"field": name, "reason": problem})
+        return data
 
 
 PosFloat = Annotated[float, Field(gt=0)]

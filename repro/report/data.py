@@ -19,6 +19,7 @@ import pandas as pd
 import yaml
 
 from repro.store.runstore import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
+from repro.store.verify import intact_run, intact_table
 
 # The experiments the report draws on, and what each is for.
 EXPERIMENTS: dict[str, str] = {
@@ -124,6 +125,8 @@ def _from_run_folders(folder: Path) -> tuple[pd.DataFrame, str | None]:
     for path in sorted(folder.glob(f"*/{SUMMARY_FILE}")):
         if path.parent.name.startswith(TMP_PREFIX):
             continue
+        if not intact_run(path.parent):  # store integrity (repro.store.verify): a damaged run is never read
+            continue
         prov_path = path.parent / PROVENANCE_FILE
         prov = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
         by_version.setdefault(prov.get("code_version", "?"), []).append(
@@ -186,7 +189,7 @@ def load_runs(runs_dir: Path, experiments: dict[str, str] | None = None) -> Runs
     data = RunsData(runs_dir)
     for exp, purpose in (experiments or EXPERIMENTS).items():
         folder = runs_dir / exp
-        df = _read_table(folder) if folder.is_dir() else None
+        df = intact_table(folder) if folder.is_dir() else None  # repro.store.verify: intact runs only
         if df is None and folder.is_dir():
             df, note = _from_run_folders(folder)
             if note:

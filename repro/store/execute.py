@@ -91,15 +91,35 @@ class ExperimentOutcome:
     summaries: list[dict[str, Any]] = field(default_factory=list)
 
 
-def plan_pending(runs: list[PlannedRun], store: RunStore, force: bool) -> tuple[list[PlannedRun], list[dict]]:
-    pending, done = [], []
+@dataclass(frozen=True)
+class Damaged:
+    experiment: str
+    run_id: str
+    problem: str  # what is wrong, naming the file
+
+    def line(self) -> str:
+        return f"{self.experiment}/{self.run_id}: {self.problem}"
+
+
+def plan_pending(
+    runs: list[PlannedRun], store: RunStore, force: bool
+) -> tuple[list[PlannedRun], list[dict], list[Damaged]]:
+    """(runs to simulate, summaries of complete runs to reuse, existing runs that are damaged: redone)."""
+    pending, done, damaged = [], [], []
     for run in runs:
         rid = run_id(run.config)
-        if not force and store.is_complete(run.experiment, rid):
+        if force:
+            pending.append(run)
+            continue
+        folder = store.run_dir(run.experiment, rid)
+        problem = store.verify_run(run.experiment, rid)
+        if problem is None:
             done.append(store.read_summary(run.experiment, rid))
         else:
+            if folder.exists():
+                damaged.append(Damaged(run.experiment, rid, problem))
             pending.append(run)
-    return pending, done
+    return pending, done, damaged
 
 
 # Rerun 0.41 does not give back or reuse the memory of a finished recording: a process grows by ~4 MB
@@ -121,8 +141,9 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
     # no fork of this process, which may hold threads: rich's progress refresh).
     ctx = get_context("forkserver")
     ctx.set_forkserver_preload(["repro.store.execute"])
-    workers, recycle = max(1, jobs), RECORDED_RUNS_PER_WORKER if record else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle) as pool:
+    workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,
+                             initializer=_ignore_sigint) as pool:
         queue = list(runs)
         inflight: set[Future] = set()
         try:
@@ -144,6 +165,13 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
             raise
 
 
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the driver: it stops submitting, the runs in flight finish and are kept."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per run, flattened for analysis, in a stable order (independent of completion order)."""
     rows = []
@@ -162,7 +190,7 @@ def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
 
 def write_experiment_summary(store: RunStore, experiment: str, expected_ids: set[str]) -> pd.DataFrame:
     """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace)."""
-    summaries = [s for s in store.experiment_summaries(experiment) if s["run_id"] in expected_ids]
+    summaries = store.experiment_summaries(experiment, expected_ids)  # complete (verified) runs only
     df = summary_table(summaries)
     folder = store.root / experiment
     folder.mkdir(parents=True, exist_ok=True)
@@ -180,3 +208,8 @@ def is_failure(summary: dict[str, Any]) -> bool:
 
 def default_jobs() -> int:
     return max(1, os.cpu_count() or 1)
+
+
+def max_jobs() -> int:
+    """The most local workers a sweep starts: one per core (more only compete for the same cores)."""
+    return default_jobs()

@@ -1,9 +1,12 @@
-"""The run store: DIR/<experiment>/<run_id>/{config.yaml, timeseries.parquet, summary.json, provenance.json}.
+"""The run store: DIR/<experiment>/<run_id>/{config.yaml, timeseries.parquet, summary.json, provenance.json, ...,
+manifest.json}.
 
 run_id is a stable hash of the resolved run config and the code version of the simulation
 (repro/config/schema.py and repro/{model,control,sim}), so a finished run is found again and reused, and any change to the
-physics or control code yields new ids. A run folder is written in a temporary sibling and renamed
-into place: a run folder either is complete or does not exist.
+physics or control code yields new ids. A run folder is written in a temporary sibling (locked by its
+writer, so that only folders whose writer is gone are cleaned up), its manifest.json written last (size
+and sha256 of every other file in the folder), and renamed into place. A run is complete only if its
+manifest verifies: a damaged run is found (`verify_run`, `repro verify`) and redone, never trusted.
 """
 
 from __future__ import annotations
@@ -115,6 +118,202 @@ class StoreError(ValueError):
     """The run store cannot be used (one-line message)."""
 
 
+# --- the manifest: what makes a run folder complete -------------------------------------------------
+
+MANIFEST_FILE = "manifest.json"
+MANIFEST_VERSION = 1
+_HASH_CHUNK = 1 << 20
+
+
+def file_digest(path: Path) -> tuple[int, str]:
+    """(size, sha256 hex) of a file, read in chunks."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while chunk := fh.read(_HASH_CHUNK):
+            size += len(chunk)
+            h.update(chunk)
+    return size, h.hexdigest()
+
+
+def build_manifest(folder: Path, experiment: str, rid: str) -> dict[str, Any]:
+    """Size and hash of every file in the folder (whatever its name), but the manifest itself."""
+    files = {}
+    for path in sorted(folder.iterdir()):
+        if path.name == MANIFEST_FILE:
+            continue
+        if not path.is_file() or path.is_symlink():
+            raise StoreError(f"{path}: not a regular file (a run folder holds files only)")
+        size, digest = file_digest(path)
+        files[path.name] = {"size": size, "sha256": digest}
+    return {"version": MANIFEST_VERSION, "experiment": experiment, "run_id": rid, "files": files}
+
+
+def write_manifest(folder: Path, experiment: str, rid: str) -> None:
+    """Written last, atomically (a temporary file renamed over it)."""
+    manifest = build_manifest(folder, experiment, rid)
+    try:  # the sweep point, so that `repro verify --repair` can redo a run whose summary.json is damaged
+        manifest["axes"] = json.loads((folder / SUMMARY_FILE).read_text()).get("axes")
+    except (OSError, ValueError, AttributeError):
+        pass
+    tmp = folder / f".{MANIFEST_FILE}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+    os.replace(tmp, folder / MANIFEST_FILE)
+
+
+# Verifications made by this process, by the folder's file stats: a report reads each run several times
+# (its summary, timeseries, provenance), and hashing ~6 MB per run each time would cost seconds.
+_verified: dict[Path, tuple] = {}
+
+
+def _stat_key(folder: Path) -> tuple:
+    out = []
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        st = entry.stat(follow_symlinks=False)
+        out.append((entry.name, st.st_size, st.st_mtime_ns, st.st_ino, st.st_mode))
+    return tuple(out)
+
+
+def verify_folder(folder: Path, experiment: str, rid: str) -> str | None:
+    """None if the run folder is complete and intact, else what is wrong (one line, naming the file)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return "no run folder"
+    try:
+        key = _stat_key(folder)
+    except OSError as exc:
+        return f"cannot read the folder ({exc.strerror or exc})"
+    if _verified.get(folder) == key:
+        return None
+    problem = _check(folder, experiment, rid)
+    if problem is None:
+        _verified[folder] = key
+    else:
+        _verified.pop(folder, None)
+    return problem
+
+
+def _check(folder: Path, experiment: str, rid: str) -> str | None:
+    mpath = folder / MANIFEST_FILE
+    if not mpath.is_file():
+        return f"{MANIFEST_FILE}: missing (the run never finished, or was written before manifests)"
+    try:
+        manifest = json.loads(mpath.read_text())
+        files = manifest["files"]
+        if not isinstance(files, dict):
+            raise TypeError
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"{MANIFEST_FILE}: cannot be read"
+    if manifest.get("run_id") != rid or manifest.get("experiment") != experiment:
+        return f"{MANIFEST_FILE}: belongs to {manifest.get('experiment')}/{manifest.get('run_id')}"
+    present = {p.name for p in folder.iterdir()} - {MANIFEST_FILE}
+    for name in sorted(present - set(files)):
+        return f"{name}: not in the manifest"
+    for name in sorted(files):
+        entry = files[name]
+        path = folder / name
+        if name not in present:
+            return f"{name}: missing"
+        try:
+            size = path.stat().st_size
+            if size != entry.get("size"):
+                return f"{name}: {size} bytes, the manifest says {entry.get('size')}"
+            if file_digest(path)[1] != entry.get("sha256"):
+                return f"{name}: content differs from the manifest (damaged)"
+        except OSError as exc:
+            return f"{name}: cannot be read ({exc.strerror or exc})"
+    if SUMMARY_FILE not in files:
+        return f"{SUMMARY_FILE}: missing"
+    try:
+        summary = json.loads((folder / SUMMARY_FILE).read_text())
+    except (OSError, ValueError):
+        return f"{SUMMARY_FILE}: not valid JSON"
+    if not isinstance(summary, dict) or summary.get("run_id") != rid or summary.get("experiment") != experiment:
+        return f"{SUMMARY_FILE}: does not describe {experiment}/{rid}"
+    return None
+
+
+# --- temporary folders and their owners ---------------------------------------------------------------
+
+
+def _lock_path(tmp: Path) -> Path:
+    return tmp.parent / f"{tmp.name}.lock"
+
+
+@contextmanager
+def _owned(tmp: Path) -> Iterator[None]:
+    """Hold an exclusive lock beside a temporary folder while it is being written: cleaners skip it."""
+    import fcntl
+
+    lock = _lock_path(tmp)
+    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        os.write(fd, f"{platform.node()}:{os.getpid()}\n".encode())
+        yield
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # a failed write leaves nothing; after success it is gone
+        try:
+            lock.unlink()
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+
+
+def _owner_gone(lock: Path) -> bool:
+    """True if no live process holds the lock (its owner finished or was killed)."""
+    import fcntl
+
+    try:
+        fd = os.open(lock, os.O_RDWR)
+    except FileNotFoundError:
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    finally:
+        os.close(fd)  # closing releases a lock we took
+    return True
+
+
+def _rename_exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    rc = fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE)
+    return rc == 0
+
+
+def _place(tmp: Path, final: Path) -> None:
+    """Move a finished folder into place; an existing one is swapped out atomically, then removed."""
+    for _ in range(10):
+        if not final.exists():
+            try:
+                os.rename(tmp, final)
+                return
+            except OSError:  # another writer placed it first: swap with theirs
+                pass
+        if _rename_exchange(tmp, final):
+            shutil.rmtree(tmp, ignore_errors=True)  # tmp now holds the old folder
+            return
+        if final.exists():  # no renameat2: move the old folder aside (a temporary, cleaned when we are gone)
+            old = final.parent / f"{TMP_PREFIX}old-{final.name}-{os.getpid()}-{os.urandom(3).hex()}"
+            try:
+                os.rename(final, old)
+            except FileNotFoundError:
+                continue
+            shutil.rmtree(old, ignore_errors=True)
+    raise StoreError(f"{final}: cannot be placed (other writers keep replacing it)")
+
+
 class RunStore:
     def __init__(self, root: Path):
         self.root = Path(root)
@@ -132,25 +331,51 @@ class RunStore:
     def run_dir(self, experiment: str, rid: str) -> Path:
         return self.root / experiment / rid
 
+    def verify_run(self, experiment: str, rid: str) -> str | None:
+        """None if the run is complete (its manifest verifies), else what is wrong with it."""
+        return verify_folder(self.run_dir(experiment, rid), experiment, rid)
+
     def is_complete(self, experiment: str, rid: str) -> bool:
-        return (self.run_dir(experiment, rid) / SUMMARY_FILE).is_file()
+        return self.verify_run(experiment, rid) is None
 
     def read_summary(self, experiment: str, rid: str) -> dict[str, Any]:
         return json.loads((self.run_dir(experiment, rid) / SUMMARY_FILE).read_text())
 
+    def run_ids(self, experiment: str) -> list[str]:
+        """Names of the run folders of an experiment, complete or not (never temporaries)."""
+        folder = self.root / experiment
+        if not folder.is_dir():
+            return []
+        return sorted(p.name for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+    def experiments(self) -> list[str]:
+        if not self.root.is_dir():
+            return []
+        return sorted(p.name for p in self.root.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+    def verified_runs(self, experiment: str) -> tuple[list[str], dict[str, str]]:
+        """(run ids that verify, {run id: what is wrong} for the others)."""
+        ok, damaged = [], {}
+        for rid in self.run_ids(experiment):
+            problem = self.verify_run(experiment, rid)
+            if problem is None:
+                ok.append(rid)
+            else:
+                damaged[rid] = problem
+        return ok, damaged
+
     @contextmanager
     def _staged(self, experiment: str, rid: str) -> Iterator[Path]:
-        """A temporary sibling folder, renamed into place when the block succeeds (atomic on one filesystem)."""
+        """A temporary sibling folder, locked while written, its manifest written last, then moved into place
+        (atomically on one filesystem)."""
         final = self.run_dir(experiment, rid)
         final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}"
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir()
-        yield tmp
-        if final.exists():
-            shutil.rmtree(final)  # --force, or a concurrent writer of the same deterministic run
-        os.replace(tmp, final)
+        tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}-{os.urandom(4).hex()}"
+        with _owned(tmp):
+            tmp.mkdir()
+            yield tmp
+            write_manifest(tmp, experiment, rid)
+            _place(tmp, final)
 
     def write_run(
         self,
@@ -179,36 +404,69 @@ class RunStore:
                 for done in pending:
                     done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
-            # summary.json last: its presence is what marks a run complete.
             (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+            # then the manifest (in _staged): its hashes are what mark the run complete
         return self.run_dir(experiment, summary["run_id"])
 
     def write_files(self, experiment: str, rid: str, files: dict[str, bytes]) -> Path:
-        """Place a run made elsewhere (a Ray worker), staged like write_run."""
+        """Place a run made elsewhere (a Ray worker), staged like write_run (its manifest made here)."""
         with self._staged(experiment, rid) as tmp:
-            for name, data in sorted(files.items(), key=lambda kv: kv[0] == SUMMARY_FILE):  # summary last
-                (tmp / name).write_bytes(data)
+            for name, data in sorted(files.items()):
+                if name != MANIFEST_FILE:
+                    (tmp / _plain_name(name)).write_bytes(data)
         return self.run_dir(experiment, rid)
 
+    def replace_files(self, experiment: str, rid: str, files: dict[str, bytes]) -> None:
+        """Replace (or add) files of a complete run, atomically, with a new manifest: readers see the old
+        folder or the new one, never a mix. Raises StoreError if the run is not complete and intact."""
+        problem = self.verify_run(experiment, rid)
+        if problem is not None:
+            raise StoreError(f"{experiment}/{rid}: cannot replace files of a damaged or missing run ({problem})")
+        final = self.run_dir(experiment, rid)
+        names = {_plain_name(n): data for n, data in files.items()}
+        if MANIFEST_FILE in names:
+            raise StoreError(f"{experiment}/{rid}: {MANIFEST_FILE} is written by the store")
+        with self._staged(experiment, rid) as tmp:
+            for path in final.iterdir():
+                if path.name == MANIFEST_FILE or path.name in names:
+                    continue
+                try:
+                    os.link(path, tmp / path.name)  # files are never changed in place, so sharing is safe
+                except OSError:
+                    shutil.copy2(path, tmp / path.name)
+            for name, data in names.items():
+                (tmp / name).write_bytes(data)
+
     def clean_temporaries(self, experiment: str) -> int:
-        """Remove folders left by interrupted runs (never complete runs)."""
+        """Remove folders left by interrupted runs whose writer is gone (never live ones, never complete runs)."""
         folder = self.root / experiment
         n = 0
-        if folder.is_dir():
-            for tmp in folder.glob(f"{TMP_PREFIX}*"):
+        if not folder.is_dir():
+            return 0
+        for tmp in folder.glob(f"{TMP_PREFIX}*"):
+            if tmp.name.endswith(".lock"):
+                if not tmp.with_name(tmp.name.removesuffix(".lock")).exists() and _owner_gone(tmp):
+                    tmp.unlink(missing_ok=True)  # a lock whose folder is gone (killed between the two)
+                continue
+            if tmp.is_dir() and _owner_gone(_lock_path(tmp)):
                 shutil.rmtree(tmp, ignore_errors=True)
+                _lock_path(tmp).unlink(missing_ok=True)
                 n += 1
         return n
 
-    def experiment_summaries(self, experiment: str) -> list[dict[str, Any]]:
-        folder = self.root / experiment
-        if not folder.is_dir():
-            return []
+    def experiment_summaries(self, experiment: str, ids: set[str] | None = None) -> list[dict[str, Any]]:
+        """Summaries of the experiment's complete runs (those whose manifest verifies), optionally of ids only."""
         out = []
-        for path in sorted(folder.glob(f"*/{SUMMARY_FILE}")):
-            if not path.parent.name.startswith(TMP_PREFIX):
-                out.append(json.loads(path.read_text()))
+        for rid in self.run_ids(experiment):
+            if (ids is None or rid in ids) and self.is_complete(experiment, rid):
+                out.append(self.read_summary(experiment, rid))
         return out
+
+
+def _plain_name(name: str) -> str:
+    if not name or "/" in name or "\\" in name or name.startswith(".") or name in (".", ".."):
+        raise StoreError(f"{name!r}: a run file is a plain name (no folders, no leading dot)")
+    return name
 
 
 def now() -> datetime:
