@@ -191,9 +191,11 @@ def report(
         _fail(f"{runs_dir}: no such run store (make runs with `repro run paper --out {runs_dir}`)")
     if (problem := _unwritable(out_dir)) is not None:
         _fail(f"--out {out_dir}: cannot write the report ({problem})")
-    if not has_runs(runs_dir):
-        _fail(f"{runs_dir}: no runs in this store, nothing written (make runs with `repro run paper --out {runs_dir}`)")
-    damaged = report_problems(runs_dir, {**EXPERIMENTS, **SENSITIVITY_EXPERIMENTS})
+    experiments = {**EXPERIMENTS, **SENSITIVITY_EXPERIMENTS}
+    if not has_runs(runs_dir, experiments):
+        _fail(f"{runs_dir}: no runs of the report's experiments in this store, nothing written "
+              f"(make them with `repro run paper --out {runs_dir}`)")
+    damaged = report_problems(runs_dir, experiments)
     if damaged and not skip_damaged:
         hint = f"damaged, nothing written: `repro verify --runs {runs_dir} --repair`, or --skip-damaged"
         _fail("\n".join(f"{p.line()} ({hint})" for p in damaged))

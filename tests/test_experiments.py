@@ -43,6 +43,28 @@ EXPECTED = {
     "unreachable_height.yaml": "leg cannot reach",
     "missing_include.yaml": "include: unknown experiment 'no-such-experiment'",
     "include_path_escape.yaml": "include.0: String should match pattern",
+    # issue 17: YAML without limits, grids, values
+    "duplicate_key.yaml": ":4: invalid YAML: duplicate key 'duration' (first on line 3)",
+    "billion_laughs.yaml": "invalid YAML: aliases expand to more than 100000 nodes",
+    "deep_nesting.yaml": ":3: invalid YAML: nested deeper than 32 levels",
+    "tab_indent.yaml": "invalid YAML",
+    "not_utf8.yaml": "cannot read (not UTF-8 text)",
+    "two_documents.yaml": "invalid YAML: but found another document",
+    "sweep_too_large.yaml": ":2: sweep: 20200 runs (200 seed x 101 swing.mu), more than the limit of 10000",
+    "repeated_sweep_value.yaml": ":3: sweep.seed: value 0 is repeated",
+    "repeated_sweep_run.yaml": ":3: sweep points (seed=1) and (seed=1.0) are the same run",
+    "sweep_axis_not_list.yaml": "sweep.seed: Input should be a valid list",
+    "registered_name.yaml": ":1: name: 'controller-comparison' belongs to experiments/controller-comparison.yaml",
+    "inf_gain.yaml": ":4: base.controller.vmc.k_h: Input should be a finite number",
+    "nan_fixed_swing_foot.yaml": ":5: base.controller.fixed_swing_foot.0: Input should be a finite number",
+    "inf_mass.yaml": ":3: base.robot.trunk_mass: Input should be a finite number",
+    "inf_noise.yaml": ":3: base.noise.gyro_rad_s: Input should be a finite number",
+    "inf_fall_height.yaml": ":3: base.fall.min_height: Input should be a finite number",
+    "sweep_nonfinite_value.yaml": "sweep point (init.height_offset=-inf): init.height_offset: Input should be a finite number",
+    "bool_duration.yaml": ":3: base.duration: Input should be a number, not the boolean true",
+    "bool_seed_sweep.yaml": "sweep point (seed=True): seed: Input should be a number, not the boolean true",
+    "number_for_bool.yaml": ":3: base.swing.liftoff_blend: Input should be true or false, not the number 1",
+    "quoted_number.yaml": ":3: base.duration: Input should be a number, not the string '20'",
 }
 
 

@@ -186,7 +186,9 @@ def expand(
             def show(p: dict[str, Any]) -> str:
                 return ", ".join(f"{a}={v!r}" for a, v in p.items())
 
-            raise ConfigError(f"{source}: sweep points ({show(seen[key])}) and ({show(point)}) are the same run")
+            line = next((lines[("sweep", a)] for a in point if ("sweep", a) in lines), None) if lines else None
+            raise ConfigError(f"{source}{f':{line}' if line else ''}: sweep points ({show(seen[key])}) and "
+                              f"({show(point)}) are the same run")
         seen[key] = point
         runs.append(PlannedRun(exp.name, cfg, {axis: _get_dotted(resolved, axis) for axis in point}))
     return runs

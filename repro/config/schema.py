@@ -36,10 +36,16 @@ def _strict_scalar(value: Any, kinds: set[str]) -> str | None:
     """Why value is not acceptable for a field of these kinds (None: acceptable)."""
     if value is None or "other" in kinds:
         return None
+    if isinstance(value, bool):
+        shown = f"the boolean {str(value).lower()}"
+    elif isinstance(value, (int, float)):
+        shown = f"the number {value!r}"
+    else:
+        shown = f"{'the string ' if isinstance(value, str) else 'a ' + type(value).__name__ + ' '}{value!r}"[:80]
     if "number" in kinds and "bool" not in kinds and (isinstance(value, bool) or not isinstance(value, (int, float))):
-        return f"Input should be a number, not {type(value).__name__} {value!r}"
+        return f"Input should be a number, not {shown}"
     if "bool" in kinds and "number" not in kinds and not isinstance(value, bool):
-        return f"Input should be true or false, not {type(value).__name__} {value!r}"
+        return f"Input should be true or false, not {shown}"
     return None
 
 

@@ -231,10 +231,12 @@ def report_problems(runs_dir: Path, experiments: Iterable[str]) -> list[Problem]
     return out
 
 
-def has_runs(runs_dir: Path) -> bool:
-    """True if the store holds at least one run folder (complete or not)."""
+def has_runs(runs_dir: Path, experiments: Iterable[str] | None = None) -> bool:
+    """True if the store holds at least one run folder (complete or not) of these experiments (default: any),
+    or a summary table of one."""
     store = RunStore(runs_dir)
-    return any(store.run_ids(exp) for exp in store.experiments())
+    exps = store.experiments() if experiments is None else [e for e in experiments if (store.root / e).is_dir()]
+    return any(store.run_ids(e) or any((store.root / e / t).is_file() for t in TABLES) for e in exps)
 
 
 def intact_run(folder: Path) -> bool:

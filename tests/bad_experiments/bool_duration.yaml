@@ -1,0 +1,3 @@
+name: bool-duration
+base:
+  duration: true

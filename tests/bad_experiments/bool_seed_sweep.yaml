@@ -1,0 +1,3 @@
+name: bool-seed
+sweep:
+  seed: [true, false]

@@ -1,0 +1,2 @@
+name: cycle-a
+include: [cycle-b]

@@ -1,0 +1,2 @@
+name: cycle-self
+include: [cycle-self]

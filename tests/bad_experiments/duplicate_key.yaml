@@ -1,0 +1,4 @@
+name: dup-key
+base:
+  duration: 2.0
+  duration: 3.0

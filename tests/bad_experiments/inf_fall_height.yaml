@@ -1,0 +1,3 @@
+name: inf-fall
+base:
+  fall: {min_height: .inf}

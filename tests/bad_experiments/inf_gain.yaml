@@ -1,0 +1,4 @@
+name: inf-gain
+base:
+  controller:
+    vmc: {k_h: .inf}

@@ -1,0 +1,3 @@
+name: inf-mass
+base:
+  robot: {trunk_mass: .inf}

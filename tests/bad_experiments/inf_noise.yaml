@@ -1,0 +1,3 @@
+name: inf-noise
+base:
+  noise: {gyro_rad_s: .inf}

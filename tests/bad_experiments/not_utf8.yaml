@@ -1,0 +1,2 @@
+name: not-utf8
+description: "ÿþ"

@@ -1,0 +1,3 @@
+name: number-bool
+base:
+  swing: {liftoff_blend: 1}

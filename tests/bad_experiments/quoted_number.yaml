@@ -1,0 +1,3 @@
+name: quoted-number
+base:
+  duration: "20"

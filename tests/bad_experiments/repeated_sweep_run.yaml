@@ -1,0 +1,3 @@
+name: same-run
+sweep:
+  seed: [1, 1.0]

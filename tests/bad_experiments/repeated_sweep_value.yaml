@@ -1,0 +1,3 @@
+name: repeated
+sweep:
+  seed: [0, 0, 0]

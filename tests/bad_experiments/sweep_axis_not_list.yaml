@@ -1,0 +1,3 @@
+name: list-axis
+sweep:
+  seed: 3

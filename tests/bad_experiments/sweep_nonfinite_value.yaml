@@ -1,0 +1,3 @@
+name: inf-sweep
+sweep:
+  init.height_offset: [0.0, -.inf]

@@ -1,0 +1,3 @@
+name: tab
+base:
+	duration: 2

@@ -1,0 +1,3 @@
+name: multi
+---
+name: other
