@@ -1,5 +1,4 @@
-"""The optional C parts: the control step (repro/control/_native.c) and the recording's kinematics
-(repro/record/_kinematics.c). Everything else is in pyproject.toml.
+"""The optional C part: the control step (repro/control/_native.c). Everything else is in pyproject.toml.
 
 `optional=True`: without a C compiler the install still succeeds and runs use the Python references
 (`repro bench` and the run summaries say which control step ran)."""
@@ -22,7 +21,6 @@ class StrictBuildExt(build_ext):
 setup(
     ext_modules=[
         Extension("repro.control._native", ["repro/control/_native.c"], optional=True),
-        Extension("repro.record._kinematics", ["repro/record/_kinematics.c"], optional=True),
     ],
     cmdclass={"build_ext": StrictBuildExt},
 )

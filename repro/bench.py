@@ -64,7 +64,7 @@ def recording_overhead(cfg: RunConfig, pairs: int = 20) -> dict[str, Any]:
     """What recording adds to a run (`execute_run`: episode, summary, run folder), in pairs of the same
     run with and without its recording, in alternating order; the median over the pairs, of wall time
     and of CPU time (all threads: the sink encodes on its own). Also the write alone, in a warm process."""
-    from repro.record.recording import open_recording, recording_parts, send_part, write_recording
+    from repro.record.recording import open_recording, recording_parts, robot_model, run_blueprint, send_part, write_recording
     from repro.store.execute import build_summary, execute_run
 
     def timed(root: str, c: dict, record: bool) -> tuple[float, float, dict]:
@@ -88,21 +88,24 @@ def recording_overhead(cfg: RunConfig, pairs: int = 20) -> dict[str, Any]:
             size = rrd.stat().st_size
         r = run_episode(cfg)
         summary = build_summary("bench", cfg, r, {})
-        writes, builds, sends = [], [], []
+        writes, builds, sends, kinematics = [], [], [], []
         for i in range(4):
             t0 = time.perf_counter()
             write_recording(r, summary, Path(plain) / f"alone{i}.rrd")
             writes.append(time.perf_counter() - t0)
         for i in range(4):  # the same recording in two halves: building its parts, then Rerun's part alone
             t0 = time.perf_counter()
-            parts = list(recording_parts(r, summary))
+            blueprint, parts = run_blueprint(r), list(recording_parts(r, summary))
             t1 = time.perf_counter()
-            rec = open_recording(summary, Path(plain) / f"parts{i}.rrd")
+            rec = open_recording(summary, Path(plain) / f"parts{i}.rrd", blueprint)  # Rerun encodes the blueprint
             for part in parts:
                 send_part(rec, part)
             rec.disconnect()
             builds.append(t1 - t0)
             sends.append(time.perf_counter() - t1)
+            t0 = time.perf_counter()
+            robot_model(cfg.robot).body_poses(r.timeseries)  # mj_kinematics on every row (part of building)
+            kinematics.append(time.perf_counter() - t0)
     ratio = np.array(added) / np.array(wall)
     return {"terrain": cfg.terrain.kind, "pairs": pairs, "run_wall_s": float(np.median(wall)),
             "added_s": float(np.median(added)), "overhead_pct": float(100 * np.median(ratio)),
@@ -112,6 +115,7 @@ def recording_overhead(cfg: RunConfig, pairs: int = 20) -> dict[str, Any]:
             "write_alone_s": float(np.median(writes[1:])), "first_write_s": writes[0], "file_mb": size / 1e6,
             # the write's two halves, one after the other: our Python (the parts), Rerun's (send, encode, write)
             "build_parts_s": float(np.median(builds)), "rerun_alone_s": float(np.median(sends)),
+            "kinematics_s": float(np.median(kinematics)),
             "rerun_alone_pct": float(100 * np.median(sends) / np.median(wall))}  # fmt: skip
 
 

@@ -32,12 +32,13 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
         t.add_row(row["terrain"], f"{row['run_wall_s']:.3f} s", f"{row['overhead_pct']:+.1f} %", f"{lo:+.0f}..{hi:+.0f} %",
                   f"{row['cpu_overhead_pct']:+.1f} %", f"{row['file_mb']:.1f} MB")  # fmt: skip
     console.print(t)
-    t = Table("terrain", "write", "its parts", "Rerun's part", "Rerun's part / run",
-              title="recording: the write alone, then in two halves: building its parts, Rerun sending them "
-                    "(the SDK calls, encoding, LZ4, the file)")  # fmt: skip
+    t = Table("terrain", "write", "its parts", "of which poses", "Rerun's part", "Rerun's part / run",
+              title="recording: the write alone, then in two halves: building its parts (poses: mj_kinematics on "
+                    "every row), Rerun sending them (the SDK calls, encoding, LZ4, the file)")  # fmt: skip
     for row in r["recording"]:
         t.add_row(row["terrain"], f"{1000 * row['write_alone_s']:.1f} ms", f"{1000 * row['build_parts_s']:.1f} ms",
-                  f"{1000 * row['rerun_alone_s']:.1f} ms", f"{row['rerun_alone_pct']:.1f} %")  # fmt: skip
+                  f"{1000 * row.get('kinematics_s', float('nan')):.1f} ms", f"{1000 * row['rerun_alone_s']:.1f} ms",
+                  f"{row['rerun_alone_pct']:.1f} %")  # fmt: skip
     console.print(t)
     t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δslip", "converged",
               title="timestep study: metrics at dt vs dt/2 (relative differences)")  # fmt: skip

@@ -1,125 +1,110 @@
-"""The default blueprint of a recording: which views the viewer opens, and what each shows.
+"""The default blueprints: which views the viewer opens, and what each shows.
 
-Logging a blueprint costs ~40 archetype logs (~4 ms of Python) per recording, for the same views every
-time: only the 3D eye depends on the run. So the views are logged once per process into a recorder and
-kept as chunks (on the blueprint timeline, as a blueprint stream logs them); each recording sends them
-and its own eye (`RecordingBlueprint`). This hooks into how Rerun 0.41 turns a blueprint into its
-stream (`Blueprint._log_to_stream`): tests/test_recording.py checks the result against the real thing.
+A run's recording (`default_blueprint`): the 3D view following the trunk (the whole path in a second
+tab), beside roll, pitch and forward velocity (Fig. 6) in degrees and m/s, the gait diagram, and a few
+tabs. A comparison of runs (`comparison_blueprint`): per group of runs (e.g. per terrain) a tab with
+one 3D view per controller side by side, over plots in which every run of the group is a series.
+
+The blueprint goes to `RecordingStream.save(path, default_blueprint=...)`, which writes it into the
+file before any of the recording's data: the viewer then applies it on every load.
 """
 
 from __future__ import annotations
 
-import functools
-from typing import Any
+from collections.abc import Sequence
 
-import numpy as np
-import pyarrow as pa
-import rerun as rr
 import rerun.blueprint as rrb
 
-from repro.record.scene import WORLD
-from repro.record.series import _metadata, _StaticBatch, plot_path
+from repro.record.scene import ARROW_SCALES, FOLLOW_CAMERA, WORLD
+from repro.record.series import GAIT, GAIT_LANES, TIMELINE, plot_path
 
-_BLUEPRINT_TIMELINE = "blueprint"  # the sequence timeline a blueprint stream logs on (at 0)
-
-
-def default_blueprint(path_min: tuple[float, float] = (0.0, 0.0), path_max: tuple[float, float] = (1.0, 0.0)) -> rrb.Blueprint:
-    """3D view beside the Fig. 6 quantities (attitude, forward velocity), joints and gait in tabs.
-
-    The 3D eye looks at the trunk's path (x, y bounds) from the right side and above, far enough to
-    see all of it (a tracking eye would zoom onto the trunk's bounding box and lose the terrain).
-    """
-
-    def series(name: str, *groups: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, contents=[plot_path(g) for g in groups])
-
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(name="robot", origin=WORLD, eye_controls=_eye(path_min, path_max)),
-            rrb.Vertical(
-                series("Fig. 6: roll, pitch, yaw [rad]", "attitude"),
-                series("Fig. 6: forward velocity [m/s]", "velocity"),
-                rrb.Tabs(
-                    series("joint angles [rad]", "joints/q"),
-                    series("joint torques [N m]", "joints/tau"),
-                    series("gait phase", "legs/phase"),
-                    series("contact", "legs/contact"),
-                    series("trunk height [m]", "trunk_height"),
-                    series("virtual wrench (eq. 23)", "vmc_wrench"),
-                    name="joints and gait",
-                ),
-            ),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(state="expanded"),
-        collapse_panels=True,
-    )
+_COLOR_NAMES = {"LF": "red", "RF": "blue", "LH": "yellow", "RH": "green"}  # series.LEG_RGB
+GAIT_WINDOW_S = (-2.5, 0.5)  # the gait diagram shows this window around the time cursor
 
 
-def _eye(path_min: tuple[float, float], path_max: tuple[float, float]) -> rrb.EyeControls3D:
+def follow_eye(prefix: str = "") -> rrb.EyeControls3D:
+    """The eye of the follow camera (`scene.camera_parts`): it takes over the camera's pose at every step."""
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=f"/{prefix}{FOLLOW_CAMERA}")
+
+
+def path_eye(path_min: tuple[float, float], path_max: tuple[float, float]) -> rrb.EyeControls3D:
+    """A fixed eye that sees the whole trunk path (x, y bounds) from the right side and above."""
     (x0, y0), (x1, y1) = path_min, path_max
     span = max(x1 - x0, y1 - y0, 1.0)
     centre = (0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.3)
     eye = (centre[0] - 0.15 * span, centre[1] - 0.8 * span - 1.5, 0.35 * span + 1.0)
-    return rrb.EyeControls3D(position=eye, look_target=centre)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=eye, look_target=centre)
 
 
-class _Recorder:
-    """Stands in for a blueprint stream: keeps what the blueprint logs, as (path, archetype)."""
-
-    def __init__(self) -> None:
-        self.logs: list[tuple[str, Any]] = []
-
-    def log(self, path: str, entity: Any, *args: Any, **kwargs: Any) -> None:
-        assert not args and not kwargs, (path, args, kwargs)
-        self.logs.append((path, entity))
+def _series(name: str, *entities: str, legend: bool = False, **kwargs) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(name=name, contents=list(entities), plot_legend=rrb.PlotLegend(visible=legend), **kwargs)
 
 
-@functools.cache
-def _cached_views() -> tuple[tuple[rr.chunk.Chunk, ...], str]:
-    """The default blueprint's chunks without the 3D eye, and the eye's entity path."""
-    recorder = _Recorder()
-    default_blueprint()._log_to_stream(recorder)  # type: ignore[arg-type]
-    columns: dict[str, tuple[pa.Field, pa.Array]] = {}  # by column name: a later log overrides
-    eye_path = None
-    for path, archetype in recorder.logs:
-        if isinstance(archetype, rrb.EyeControls3D):
-            eye_path = path
-            continue
-        batches = archetype if isinstance(archetype, list) else archetype.as_component_batches()
-        one = _StaticBatch()
-        for batch in batches:
-            one.add_array(path, _metadata(batch.component_descriptor()), batch.as_arrow_array())
-        columns |= {field.name: (field, col) for field, col in one.columns}
-    assert eye_path is not None
-    # Sent again in every recording (each a blueprint store of its own): same chunk ids are fine.
-    return tuple(rr.chunk.Chunk.from_record_batch(_blueprint_batch(list(columns.values())))), eye_path
+def gait_view(prefix: str = "") -> rrb.TimeSeriesView:
+    lanes = ", ".join(f"{leg} {lane:g} {_COLOR_NAMES[leg]}" for leg, lane in GAIT_LANES.items())
+    lo, hi = GAIT_WINDOW_S
+    window = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(seconds=lo),
+                                  end=rrb.TimeRangeBoundary.cursor_relative(seconds=hi))  # fmt: skip
+    return _series(f"gait: stance per leg ({lanes})", f"{prefix}{GAIT}/**", time_ranges=[window],
+                   axis_y=rrb.ScalarAxis(range=(0.5, len(GAIT_LANES) + 0.5), zoom_lock=True))  # fmt: skip
 
 
-def _blueprint_batch(columns: list[tuple[pa.Field, pa.Array]]) -> pa.RecordBatch:
-    """One-row columns as a record batch at sequence 0 of the blueprint timeline (as a blueprint logs)."""
-    index = pa.field(_BLUEPRINT_TIMELINE, pa.int64(), nullable=False,
-                     metadata={"rerun:kind": "index", "rerun:index_name": _BLUEPRINT_TIMELINE})  # fmt: skip
-    fields, arrays = zip(*columns)
-    return pa.RecordBatch.from_arrays([pa.array(np.zeros(1, np.int64)), *arrays], schema=pa.schema([index, *fields]))
+def default_blueprint(path_min: tuple[float, float] = (0.0, 0.0), path_max: tuple[float, float] = (1.0, 0.0),
+                      contours_m: float | None = None) -> rrb.Blueprint:  # fmt: skip
+    """3D view (following the trunk, or the whole path) beside roll, pitch, forward velocity, the gait
+    diagram, and joints, torques, height, yaw and the virtual wrench in tabs. The 3D view's name states
+    the arrows' scales (and the contour lines' step, `contours_m`, on uneven ground)."""
+    note = f"arrows: {ARROW_SCALES}" + (f" · contours every {1000 * contours_m:g} mm" if contours_m else "")
+    p = plot_path
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(
+                rrb.Spatial3DView(name=f"robot (follow camera) · {note}", origin=WORLD, eye_controls=follow_eye()),
+                rrb.Spatial3DView(name="whole path", origin=WORLD, contents=["+ $origin/**", f"- /{FOLLOW_CAMERA}"],
+                                  eye_controls=path_eye(path_min, path_max)),
+            ),
+            rrb.Vertical(
+                _series("Fig. 6: roll [deg]", p("roll")),
+                _series("Fig. 6: pitch [deg]", p("pitch")),
+                _series("Fig. 6: forward velocity (blue), target (grey) [m/s]", p("velocity")),
+                gait_view(),
+                rrb.Tabs(
+                    _series("joints [deg]", p("joints/q")),
+                    _series("torques [N m]", p("joints/tau")),
+                    _series("height [m]", p("trunk_height")),
+                    _series("yaw [deg]", p("yaw")),
+                    _series("wrench [N, N m]", p("vmc/force"), p("vmc/torque")),
+                ),
+                row_shares=[1, 1, 1, 1, 1.3],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(state="collapsed"),
+        collapse_panels=True,
+    )
 
 
-class RecordingBlueprint(rrb.Blueprint):
-    """`default_blueprint(path_min, path_max)`, sent from the cache: give it to `send_blueprint`.
+def comparison_blueprint(groups: Sequence[tuple[str, Sequence[tuple[str, str]], Sequence[str]]], colors_note: str) -> rrb.Blueprint:
+    """groups: (tab name, [(3D view name, run prefix)], [prefixes of every run in the tab]).
 
-    Rerun turns a blueprint into its stream by `to_blueprint()._log_to_stream(stream)`; this sends the
-    cached views' chunks, then the run's eye as one more.
-    """
+    Each tab: the runs' robots side by side (one following 3D view each) over roll, pitch and forward
+    velocity with every run of the tab as a series (named after what differs, coloured by controller)."""
+    tabs = []
+    for name, robots, prefixes in groups:
+        def plots(group: str) -> list[str]:
+            return [plot_path(group, p) for p in prefixes]
 
-    def __init__(self, path_min: tuple[float, float], path_max: tuple[float, float]) -> None:
-        self.eye = _eye(path_min, path_max)  # no super().__init__: the views come from the cache
+        views = [rrb.Spatial3DView(name=view, origin=f"{prefix}{WORLD}", eye_controls=follow_eye(prefix))
+                 for view, prefix in robots]  # fmt: skip
+        tabs.append(rrb.Vertical(
+            rrb.Horizontal(*views),
+            rrb.Horizontal(
+                _series(f"roll [deg] {colors_note}", *plots("roll")),
+                _series("pitch [deg]", *plots("pitch")),
+                _series("forward velocity [m/s]", *plots("velocity")),
+            ),
+            row_shares=[3, 2],
+            name=name,
+        ))  # fmt: skip
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(state="collapsed"), collapse_panels=True)
 
-    def to_blueprint(self) -> rrb.Blueprint:
-        return self
-
-    def _log_to_stream(self, stream: rr.RecordingStream) -> None:  # type: ignore[override]
-        chunks, eye_path = _cached_views()
-        rr.send_chunks(chunks, recording=stream)
-        eye = _StaticBatch()  # one-row columns, as the cached ones
-        eye.add(eye_path, self.eye)
-        stream.send_record_batch(_blueprint_batch(eye.columns))

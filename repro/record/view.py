@@ -1,7 +1,9 @@
 """Open the Rerun viewer (native, or the web viewer on localhost) on recorded runs.
 
-A target is a run folder path, `<experiment>/<run_id>`, a run_id prefix, or an experiment name (all its
-recorded runs together, e.g. the three controllers of controller-comparison side by side).
+A target is a run folder path, `<experiment>/<run_id>`, a run_id prefix, or an experiment name. One run
+opens its recording. Several (an experiment) open one comparison recording built from their run
+folders (`repro.record.compare`): the runs side by side and overlaid in one view, named by what differs
+between them, instead of one recording per run.
 """
 
 from __future__ import annotations
@@ -19,7 +21,13 @@ DEFAULT_RUNS = Path("runs")
 
 def view_target(target: str, runs_dir: Path, web: bool) -> None:
     """Resolve `target` to recordings and run the viewer on them until it is closed (or Ctrl-C)."""
-    cmd = viewer_command(resolve_recordings(target, runs_dir), web)
+    recordings = resolve_recordings(target, runs_dir)
+    if len(recordings) > 1:
+        from repro.record.compare import comparison_recording
+
+        print(f"comparing {len(recordings)} runs in one recording ...", file=sys.stderr)
+        recordings = [comparison_recording([p.parent for p in recordings])]
+    cmd = viewer_command(recordings, web)
     try:
         subprocess.run(cmd, check=False)
     except KeyboardInterrupt:  # the normal way to stop the web server
