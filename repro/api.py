@@ -13,6 +13,7 @@ from rich.text import Text
 from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
 from repro.config.files import ConfigError
 from repro.config.schema import ExperimentConfig
+from repro.metrics.refresh import refresh_summaries
 from repro.store.execute import (
     ExperimentOutcome,
     is_failure,
@@ -88,6 +89,7 @@ def run_experiment(
     pending, done, damaged = plan_pending(planned, store, force)
     for d in damaged:
         console.print(Text("redoing damaged run ", style="yellow") + Text(d.line()), highlight=False, soft_wrap=True)
+    done, recomputed = refresh_summaries(store.root, done, jobs)  # a metric change re-simulates nothing
     outcomes = {
         exp.name: ExperimentOutcome(exp.name, total=0, reused=0, ran=0) for exp in experiments
     }
@@ -95,6 +97,7 @@ def run_experiment(
         outcomes[run.experiment].total += 1
     for s in done:
         outcomes[s["experiment"]].reused += 1
+        outcomes[s["experiment"]].recomputed += s["run_id"] in recomputed
         outcomes[s["experiment"]].summaries.append(s)
         if is_failure(s):
             outcomes[s["experiment"]].failed.append(s)

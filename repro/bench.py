@@ -22,10 +22,10 @@ import numpy as np
 
 from repro.config.schema import RunConfig
 from repro.sim.episode import initial_state, make_physics, run_episode
-from repro.sim.metrics import episode_metrics
+from repro.metrics.summary import episode_metrics
 from repro.store.runstore import RECORDING_FILE
 
-CONVERGENCE_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "stance_slip_mps")
+CONVERGENCE_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "foot_centre_speed_in_stance_mps")
 CONVERGENCE_TOL = 0.05
 TIMESTEPS_MS = (5.0, 2.5, 1.25, 1.0, 0.5)  # each divides the 5 ms control period, and so does its half
 
@@ -136,7 +136,7 @@ def timestep_study(duration: float, timesteps_ms: tuple[float, ...] = TIMESTEPS_
                 cfg = RunConfig.model_validate({"terrain": terrain, "duration": duration, "stats_start": duration / 4,
                                                 "physics": {"timestep": dt_ms / 1000}})  # fmt: skip
                 r = run_episode(cfg)
-                cache[dt_ms] = episode_metrics(r.timeseries, cfg.stats_start) | {"fell": r.status == "fell"}
+                cache[dt_ms] = episode_metrics(r.timeseries, r.contacts, cfg, r.fall_time_s) | {"fell": r.status == "fell"}
             return cache[dt_ms]
 
         for dt in timesteps_ms:

@@ -7,6 +7,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from repro.bench import CONVERGENCE_METRICS
+
 
 def _f(x: Any, digits: int = 3) -> str:
     if isinstance(x, bool):
@@ -40,12 +42,11 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
                   f"{1000 * row.get('kinematics_s', float('nan')):.1f} ms", f"{1000 * row['rerun_alone_s']:.1f} ms",
                   f"{row['rerun_alone_pct']:.1f} %")  # fmt: skip
     console.print(t)
-    t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δslip", "converged",
+    t = Table("terrain", "dt [ms]", "fell dt/dt÷2", "Δspeed", "Δroll rms", "Δpitch rms", "Δfoot centre speed", "converged",
               title="timestep study: metrics at dt vs dt/2 (relative differences)")  # fmt: skip
     for row in r["timestep_study"]:
         t.add_row(row["terrain"], _f(row["dt_ms"]), f"{_f(row['fell_dt'])}/{_f(row['fell_half'])}",
-                  *(f"{100 * row['d_' + k]:.1f} %" for k in ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg",
-                                                           "stance_slip_mps")),
+                  *(f"{100 * row['d_' + k]:.1f} %" for k in CONVERGENCE_METRICS),
                   _f(row["converged"]))  # fmt: skip
     console.print(t)
     console.print(f"chosen timestep (largest converged on both terrains): {r['chosen_timestep_ms']} ms")

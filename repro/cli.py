@@ -88,7 +88,8 @@ def run(
     for o in outcomes:
         falls = sum(1 for s in o.summaries if s.get("fell"))
         out.print(
-            Text(f"{o.experiment}: {o.total} runs ({o.ran} simulated, {o.reused} reused), {falls} fell, "
+            Text(f"{o.experiment}: {o.total} runs ({o.ran} simulated, {o.reused} reused"
+                 f"{f', {o.recomputed} with metrics recomputed' if o.recomputed else ''}), {falls} fell, "
                  f"{len(o.failed)} failed -> {out_dir / o.experiment}"),
             highlight=False, soft_wrap=True,
         )  # fmt: skip
@@ -201,6 +202,12 @@ def report(
         _fail("\n".join(f"{p.line()} ({hint})" for p in damaged))
     for p in damaged:
         err.print(Text("skipped damaged: ", style="yellow") + Text(p.line()), highlight=False, soft_wrap=True)
+    from repro.metrics.refresh import refresh_store
+    from repro.store.execute import default_jobs
+
+    recomputed = refresh_store(runs_dir, jobs=default_jobs())  # summaries of an older metric version
+    if recomputed:
+        out.print(f"recomputed the metrics of {recomputed} runs from their stored tables", highlight=False)
     try:
         result = build_report(runs_dir, out_dir)
     except ClaimError as exc:

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from repro.cli import app
 from repro.config.schema import RunConfig
-from repro.sim.metrics import SUMMARY_KEYS
+from repro.metrics.summary import METRICS
 from repro.store.runstore import run_id
 
 runner = CliRunner()
@@ -25,7 +25,9 @@ def test_repro_run_flat_trot_writes_a_complete_run_folder(tmp_path):
     assert cfg.duration == 2.0 and cfg.controller.name == "proposed"
     assert run.name == run_id(cfg)
     summary = json.loads((run / "summary.json").read_text())
-    assert set(SUMMARY_KEYS) <= set(summary)
+    assert set(METRICS) | {"run_id", "experiment", "status", "fell", "metrics_version"} <= set(summary)
+    contacts = pd.read_parquet(run / "contacts.parquet")
+    assert len(contacts) == 800  # every physics step of 2 s at 2.5 ms
     assert summary["run_id"] == run.name and summary["experiment"] == "flat-trot"
     ts = pd.read_parquet(run / "timeseries.parquet")
     assert len(ts) == 400

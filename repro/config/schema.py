@@ -139,6 +139,13 @@ class GaitConfig(Strict):
     name: Literal["trot", "pace"] = "trot"
     swing_period: PosFloat = Field(0.5, description="T_y, Sec. 3.3 [s]")
     duty_factor: float = Field(0.5, gt=0, lt=1)
+    stance_on_contact: bool = Field(
+        False, description="a swing leg that touches down late in its swing enters stance at once "
+        "(off = the paper's open-loop timed gait)",
+    )
+    contact_switch_after: float = Field(
+        0.5, ge=0, le=1, description="with stance_on_contact: the part of the swing after which a touchdown switches"
+    )
 
     @property
     def stance_period(self) -> float:

@@ -18,7 +18,7 @@ from typing import Callable, Protocol
 from repro.config.schema import RunConfig
 from repro.control import kinematics as kin
 from repro.control import vmc
-from repro.control.gait import EPS, GaitScheduler, GaitState
+from repro.control.gait import EPS, GaitScheduler, GaitState, StanceOnContact
 from repro.control.swing import swing_x, swing_z
 from repro.model.robot import hip_offsets, total_mass
 
@@ -37,6 +37,7 @@ class Observation:
     v_heading: tuple[float, float, float]  # trunk velocity in the yaw-aligned frame [m/s]
     q: list[float]  # 8 joint angles [rad]
     dq: list[float]  # 8 joint rates [rad/s]
+    contact: tuple[bool, ...] = (False,) * 4  # foot contact sensors (used by gait.stance_on_contact only)
 
 
 @dataclass(slots=True)
@@ -214,11 +215,14 @@ class GaitController:
     def __init__(self, cfg: RunConfig, swing: Callable[..., SwingPolicy], stance: Callable[..., StancePolicy]):
         self.leg = Leg.from_config(cfg)
         self.gait = GaitScheduler(cfg.gait)
+        self.contact_switch = StanceOnContact(cfg.gait) if cfg.gait.stance_on_contact else None
         self.swing = swing(cfg, self.leg)
         self.stance = stance(cfg, self.leg)
 
     def __call__(self, obs: Observation) -> Command:
         gait = self.gait(obs.t)
+        if self.contact_switch is not None:
+            gait = self.contact_switch(gait, obs.contact)
         h = self.leg.stance_height(obs.q, gait.swing)
         cmd = Command(gait=gait)
         self.swing(obs, gait, h, cmd)

@@ -3,7 +3,8 @@
 Legs are ordered {0, 1, 2, 3} = {LF, RF, LH, RH}. Trot pairs diagonals (0, 3), (1, 2); pace pairs
 ipsilateral legs (0, 2), (1, 3). (Sec. 4.1 calls leg 2 "right hind"; with that the trot pairs would
 not be diagonal, so we read it as a slip: 2 = LH, 3 = RH.)
-The schedule is open loop in time, as in the paper (contact feedback is its future work).
+The schedule is open loop in time, as in the paper (contact feedback is its future work);
+`StanceOnContact` is the optional exception (gait.stance_on_contact): a late touchdown ends a swing.
 """
 
 from __future__ import annotations
@@ -23,6 +24,25 @@ class GaitState(NamedTuple):
     swing_time: tuple[float, ...]  # seconds since lift-off (valid in swing)
     stance_time: tuple[float, ...]  # seconds since touchdown (valid in stance)
     phase: tuple[float, ...]  # in [0, 1): 0 = lift-off, 1 - duty = touchdown
+
+
+class StanceOnContact:
+    """A swing leg whose foot is in contact after `contact_switch_after` of its swing enters stance for
+    the rest of its scheduled swing (latched), so the swing's stop segment (eq. 3) can meet the ground."""
+
+    def __init__(self, cfg: GaitConfig):
+        self.t_min = cfg.contact_switch_after * cfg.swing_period
+        self.latched = [False] * 4
+
+    def __call__(self, g: GaitState, contact: tuple[bool, ...]) -> GaitState:
+        swing = list(g.swing)
+        for i in range(4):
+            if not g.swing[i]:
+                self.latched[i] = False
+            elif self.latched[i] or (contact[i] and g.swing_time[i] >= self.t_min):
+                self.latched[i] = True
+                swing[i] = False
+        return g._replace(swing=tuple(swing))
 
 
 class GaitScheduler:

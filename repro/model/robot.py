@@ -15,6 +15,9 @@ from repro.control.gait import EPS, LEG_NAMES, SIDE
 from repro.control.kinematics import inverse
 
 JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
+# Sensors per foot, in sensordata order: the contact sensor (count, force xyz, point xyz), then the
+# foot site's world position, linear velocity and angular velocity (3 each).
+FOOT_SENSORS = ("contact", "foot_framepos", "foot_framelinvel", "foot_frameangvel")
 
 
 def hip_offsets(cfg: RobotConfig) -> np.ndarray:
@@ -82,9 +85,14 @@ def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
             shin.add("geom", name=f"{leg}_foot", type="cylinder", pos=foot_pos, zaxis=[0, 1, 0],
                      size=[cfg.foot.radius, cfg.foot.half_width], mass=0.0, material="foot_mat", contype=1)
         shin.add("site", name=f"{leg}_foot", pos=foot_pos, size=[0.01])
-        # Net ground force on the foot, world axes, in one sensordata slice: [found, fx, fy, fz] (the
-        # force the foot exerts; the ground force on the robot is its negative).
-        root.sensor.add("contact", name=f"{leg}_contact", geom1=f"{leg}_foot", data="found force", reduce="netforce")
+        # Net ground force on the foot, world axes, in one sensordata slice: [n_contacts, fx, fy, fz,
+        # px, py, pz] (the force the foot exerts, the ground force on the robot is its negative; the
+        # force-weighted contact point). With the foot site's position and velocities they give the
+        # contact point's velocity at every physics step (repro.sim.contacts). Layout: FOOT_SENSORS.
+        root.sensor.add("contact", name=f"{leg}_contact", geom1=f"{leg}_foot", data="found force pos",
+                        reduce="netforce")  # fmt: skip
+        for kind in ("framepos", "framelinvel", "frameangvel"):
+            root.sensor.add(kind, name=f"{leg}_foot_{kind}", objtype="site", objname=f"{leg}_foot")
         for joint in ("hip", "knee"):
             root.actuator.add("motor", name=f"{leg}_{joint}", joint=f"{leg}_{joint}", ctrlrange=ctrl,
                               ctrllimited=True, gear=[1])

@@ -1,8 +1,9 @@
 """One episode: build the scene, run the controller at control_hz on MuJoCo, record every step.
 
 The loop uses raw `mujoco` calls (mj_step with nstep, array views) and records only raw arrays
-(qpos, qvel, torques, contact sensors, the controller's plan); the timeseries columns are derived
-from them after the episode (repro.sim.timeseries). A fall ends the episode cleanly; NaNs or MuJoCo
+(qpos, qvel, torques, contact sensors, the controller's plan) at the control rate, and the foot
+sensors at the physics rate; the timeseries and contacts columns are derived from them after the
+episode (repro.sim.timeseries, repro.sim.contacts). A fall ends the episode cleanly; NaNs or MuJoCo
 instability warnings end it as `diverged` with the reason. Nothing here raises for a bad episode.
 """
 
@@ -21,6 +22,7 @@ from repro.control.controllers import make_controller
 from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.scene import build_scene
 from repro.model.terrain import TerrainSurface
+from repro.sim.contacts import ContactLog, contact_table, physics_rate_sensordata
 from repro.sim.physics import QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import StepLog, build_timeseries
@@ -29,6 +31,7 @@ from repro.sim.timeseries import StepLog, build_timeseries
 class EpisodeResult:
     config: RunConfig
     timeseries: pd.DataFrame
+    contacts: pd.DataFrame  # one row per physics step (repro.sim.contacts)
     status: str  # "ok" | "fell" | "diverged"
     reason: str  # empty when ok
     fall_time_s: float | None
@@ -69,6 +72,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     dt_ctrl = substeps * cfg.physics.timestep
     n_steps = int(round(cfg.duration / dt_ctrl))
     log = StepLog(n_steps, m.nq, m.nv, m.nsensordata)
+    clog = ContactLog(n_steps, substeps, m.nsensordata)
+    inner, inner_rows, sensordata = range(clog.inner), clog.buffer, d.sensordata
     step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, backend)
     diverged = step.diverged
 
@@ -85,8 +90,12 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
             reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
             break
         t0 = perf_counter()
-        mj_step(m, d, substeps)
+        for s in inner:  # all but the period's last physics step: their sensors for contacts.parquet
+            mj_step(m, d)
+            inner_rows[k, s] = sensordata
+        mj_step(m, d)
         physics_time += perf_counter() - t0
+        clog.periods = k + 1
         if diverged():
             status = "diverged"
             bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
@@ -95,11 +104,17 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         if on_step is not None and k % 200 == 0:
             on_step(k * dt_ctrl)
     loop_time = perf_counter() - loop0
+    clog.tail = sensordata.copy()
 
     timeseries = build_timeseries(log, physics, terrain, cfg)
+    _, _, control_sensordata, _ = log.arrays()
+    contacts = contact_table(
+        physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep
+    )
     return EpisodeResult(
         config=cfg,
         timeseries=timeseries,
+        contacts=contacts,
         status=status,
         reason=reason,
         fall_time_s=fall_time,

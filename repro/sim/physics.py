@@ -77,10 +77,17 @@ class _Ids:
         if (self.qpos < 0).any() or (self.foot_sites < 0).any() or (self.foot_geoms < 0).any():
             raise ValueError("model is missing a quadruped joint, foot site or foot geom")
 
-        self.contact_sensors = np.array(
-            [m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{ROBOT_PREFIX}{leg}_contact")]
-             for leg in LEG_NAMES]
-        )  # fmt: skip
+        def sensor_adr(suffix: str) -> np.ndarray:
+            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{ROBOT_PREFIX}{leg}_{suffix}") for leg in LEG_NAMES]
+            if min(ids) < 0:
+                raise ValueError(f"model is missing a foot sensor '{suffix}'")
+            return np.array([m.sensor_adr[i] for i in ids])
+
+        # sensordata addresses per foot (repro.model.robot.FOOT_SENSORS)
+        self.contact_sensors = sensor_adr("contact")
+        self.foot_pos_sensors = sensor_adr("foot_framepos")
+        self.foot_linvel_sensors = sensor_adr("foot_framelinvel")
+        self.foot_angvel_sensors = sensor_adr("foot_frameangvel")
 
 
 def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray, np.ndarray]:
@@ -92,3 +99,22 @@ def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray
     found = sensordata[:, adr] > 0
     force = -np.stack([sensordata[:, adr + k] for k in (1, 2, 3)], axis=-1)
     return found, force
+
+
+def _vec(sensordata: np.ndarray, adr: np.ndarray, first: int = 0) -> np.ndarray:
+    """(n, 4, 3): three consecutive sensor values per foot, starting `first` after each address."""
+    return np.stack([sensordata[:, adr + first + k] for k in range(3)], axis=-1)
+
+
+def foot_contact_state(sensordata: np.ndarray, ids: _Ids) -> dict[str, np.ndarray]:
+    """Rows of sensordata -> per foot: `count` (n, 4) of contacts, ground `force` on the foot (n, 4, 3),
+    force-weighted contact `point`, and the foot site's `site` position, `linvel` and `angvel` (world)."""
+    adr = ids.contact_sensors
+    return {
+        "count": sensordata[:, adr],
+        "force": -_vec(sensordata, adr, 1),
+        "point": _vec(sensordata, adr, 4),
+        "site": _vec(sensordata, ids.foot_pos_sensors),
+        "linvel": _vec(sensordata, ids.foot_linvel_sensors),
+        "angvel": _vec(sensordata, ids.foot_angvel_sensors),
+    }

@@ -5,7 +5,8 @@ Two implementations with bit-identical results (tests/test_native.py runs whole 
   repro.control, the fall test;
 - `NativeStep`: the same step in C (repro/control/_native.c), ~50x cheaper; it hands a step back
   to the Python reference where the stance solve needs least squares (pace, or Q singular), and is
-  not used with sensor noise (the noise is drawn by numpy's generator in Python).
+  not used with sensor noise (the noise is drawn by numpy's generator in Python) or with
+  gait.stance_on_contact (`python_only`).
 
 Both write row k of a preallocated `StepLog` and return FELL or OK. `REPRO_BACKEND=python|native`
 forces one (default `auto`: native where it is built and applies).
@@ -53,15 +54,17 @@ class Step(Protocol):
         """After mj_step: an instability warning was raised or the state is not finite."""
 
 
-def observe(t: float, qp: list[float], qv: list[float], qpos_idx: list[int], dof_idx: list[int]) -> Observation:
+def observe(t: float, qp: list[float], qv: list[float], qpos_idx: list[int], dof_idx: list[int],
+            contact: tuple[bool, ...] = (False,) * 4) -> Observation:  # fmt: skip
     """The ideal IMU and encoders: attitude from the free joint's quaternion, its body-frame angular
-    velocity, the trunk velocity rotated into the heading (yaw) frame, joint angles and rates."""
+    velocity, the trunk velocity rotated into the heading (yaw) frame, joint angles and rates; the
+    foot contact flags (from the last physics step)."""
     roll, pitch, yaw = quat_to_rpy(qp[3:7])
     cy, sy = math.cos(yaw), math.sin(yaw)
     return Observation(
         t, roll, pitch, yaw, (qv[3], qv[4], qv[5]),
         (cy * qv[0] + sy * qv[1], -sy * qv[0] + cy * qv[1], qv[2]),
-        [qp[i] for i in qpos_idx], [qv[i] for i in dof_idx],
+        [qp[i] for i in qpos_idx], [qv[i] for i in dof_idx], contact,
     )  # fmt: skip
 
 
@@ -91,6 +94,15 @@ def is_noisy(noise: NoiseConfig) -> bool:
     return bool(noise.imu_angle_deg or noise.gyro_rad_s or noise.encoder_rad)
 
 
+def python_only(cfg: RunConfig) -> str | None:
+    """Why a run needs the Python step (features the C step does not have), or None."""
+    if is_noisy(cfg.noise):
+        return "sensor noise (noise.*)"
+    if cfg.gait.stance_on_contact:
+        return "gait.stance_on_contact"
+    return None
+
+
 class PythonStep:
     backend = "python"
 
@@ -102,19 +114,22 @@ class PythonStep:
         self.qpos_idx, self.dof_idx = physics.ids.qpos.tolist(), physics.ids.dof.tolist()
         self.dt_ctrl = cfg.physics.substeps * cfg.physics.timestep
         self.noise, self.noisy = cfg.noise, is_noisy(cfg.noise)
+        self.contact_adr = physics.ids.contact_sensors.tolist() if cfg.gait.stance_on_contact else None
         self.warnings = self.d.warning
 
     def __call__(self, k: int) -> int:
         d = self.d
         t = k * self.dt_ctrl
         qp, qv = d.qpos.tolist(), d.qvel.tolist()
-        obs = observe(t, qp, qv, self.qpos_idx, self.dof_idx)
+        sd = d.sensordata
+        contact = (False,) * 4 if self.contact_adr is None else tuple(sd[a] > 0 for a in self.contact_adr)
+        obs = observe(t, qp, qv, self.qpos_idx, self.dof_idx, contact)
         roll, pitch = obs.roll, obs.pitch
         if self.noisy:
             obs = _noisy(obs, self.noise, self.rng)
         cmd = self.controller(obs)
         d.ctrl[:] = cmd.tau  # MuJoCo clamps to the torque limit (ctrlrange)
-        self.log.write(k, qp, qv, d.sensordata.tolist(), control_row(cmd))
+        self.log.write(k, qp, qv, sd.tolist(), control_row(cmd))
         return FELL if self.fell(roll, pitch, qp) else OK
 
     def diverged(self) -> bool:
@@ -160,13 +175,13 @@ def make_step(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface
     backend = backend or os.environ.get("REPRO_BACKEND", "auto")
     if backend not in BACKENDS:
         raise ValueError(f"REPRO_BACKEND={backend!r}: must be one of {', '.join(BACKENDS)}")
-    noisy = is_noisy(cfg.noise)
+    needs_python = python_only(cfg)
     if backend == "native":
         if _native is None:
             raise RuntimeError("REPRO_BACKEND=native, but repro.control._native is not built (reinstall with a C compiler)")
-        if noisy:
-            raise RuntimeError("REPRO_BACKEND=native does not support sensor noise (noise.*); use auto or python")
-    if backend == "python" or _native is None or noisy:
+        if needs_python:
+            raise RuntimeError(f"REPRO_BACKEND=native does not support {needs_python}; use auto or python")
+    if backend == "python" or _native is None or needs_python:
         return PythonStep(cfg, physics, terrain, controller, rng, log)
     return NativeStep(cfg, physics, terrain, controller, rng, log)
 

@@ -21,9 +21,10 @@ import pandas as pd
 
 from repro.config.experiment import PlannedRun
 from repro.config.schema import RunConfig
+from repro.metrics import metrics_version
+from repro.metrics.summary import episode_metrics
 from repro.sim.episode import run_episode
-from repro.sim.metrics import episode_metrics
-from repro.store.runstore import RECORDING_FILE, RunStore, now, provenance, run_id
+from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
 
 
 def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
@@ -43,7 +44,8 @@ def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any])
         "fell": result.status == "fell",
         "fall_time_s": result.fall_time_s,
     }
-    summary.update(episode_metrics(ts, cfg.stats_start))
+    summary["metrics_version"] = metrics_version()
+    summary.update(episode_metrics(ts, result.contacts, cfg, result.fall_time_s))
     summary["wall_time_s"] = result.wall_time_s
     summary["physics_wall_time_s"] = result.physics_time_s
     summary["real_time_factor"] = sim_time / result.wall_time_s if result.wall_time_s > 0 else None
@@ -59,7 +61,8 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     try:
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
-        writers: dict[str, Callable[[Path], None]] = {}  # extra files of the run folder
+        # extra files of the run folder, each written by a function of its path
+        writers: dict[str, Callable[[Path], None]] = {CONTACTS_FILE: functools.partial(write_parquet, result.contacts)}
         if record:
             from repro.record.recording import write_recording
 
@@ -87,6 +90,7 @@ class ExperimentOutcome:
     total: int
     reused: int
     ran: int
+    recomputed: int = 0  # reused runs whose metrics were recomputed from their tables (repro.metrics.refresh)
     failed: list[dict[str, Any]] = field(default_factory=list)  # status error or diverged
     summaries: list[dict[str, Any]] = field(default_factory=list)
 

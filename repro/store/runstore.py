@@ -42,7 +42,7 @@ TMP_PREFIX = ".tmp-"
 CONFIG_FILE, TIMESERIES_FILE, SUMMARY_FILE, PROVENANCE_FILE = (
     "config.yaml", "timeseries.parquet", "summary.json", "provenance.json",
 )  # fmt: skip
-RECORDING_FILE = "recording.rrd"
+RECORDING_FILE, CONTACTS_FILE = "recording.rrd", "contacts.parquet"
 
 
 @lru_cache(maxsize=1)
@@ -394,7 +394,7 @@ class RunStore:
         config_text = yaml.safe_dump(config_dict(cfg), sort_keys=False)
         # DataFrame.to_parquet(index=False) in two steps (GIL-bound, GIL-free), without dictionary pages:
         # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
-        table = None if timeseries is None else pa.Table.from_pandas(timeseries, preserve_index=False)
+        table = None if timeseries is None else _arrow(timeseries)
         with self._staged(experiment, summary["run_id"]) as tmp:
             with ThreadPoolExecutor(max_workers=max(1, len(writers or {}))) as pool:
                 pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
@@ -467,6 +467,15 @@ def _plain_name(name: str) -> str:
     if not name or "/" in name or "\\" in name or name.startswith(".") or name in (".", ".."):
         raise StoreError(f"{name!r}: a run file is a plain name (no folders, no leading dot)")
     return name
+
+
+def _arrow(df: pd.DataFrame) -> pa.Table:
+    return pa.Table.from_pandas(df, preserve_index=False)
+
+
+def write_parquet(df: pd.DataFrame, path: Path) -> None:
+    """A run's table as parquet, without dictionary pages (its floats are nearly all distinct)."""
+    pq.write_table(_arrow(df), path, use_dictionary=False)
 
 
 def now() -> datetime:

@@ -1,0 +1,108 @@
+"""Recompute stale summaries from the stored tables: a metric change never re-simulates a run.
+
+A summary is stale when its `metrics_version` is not the current one (repro.metrics.metrics_version).
+Its simulation fields (status, fall time, wall times, axes) are kept; the metric values are computed
+again from config.yaml, timeseries.parquet and contacts.parquet. The run id does not change and
+neither do the tables.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import pandas as pd
+import yaml
+
+from repro.config.schema import RunConfig
+from repro.metrics import metrics_version
+from repro.metrics.summary import METRICS, episode_metrics
+from repro.store.runstore import CONFIG_FILE, CONTACTS_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
+
+PARALLEL_FROM = 40  # below this many stale runs a process pool costs more than it saves
+
+
+def is_stale(summary: dict[str, Any]) -> bool:
+    return summary.get("status") in ("ok", "fell") and summary.get("metrics_version") != metrics_version()
+
+
+def recompute_summary(run_dir: Path, summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary with every metric recomputed from the run folder's tables."""
+    cfg = RunConfig.model_validate(yaml.safe_load((run_dir / CONFIG_FILE).read_text()))
+    ts = pd.read_parquet(run_dir / TIMESERIES_FILE)
+    contacts_path = run_dir / CONTACTS_FILE
+    contacts = pd.read_parquet(contacts_path) if contacts_path.is_file() else None
+    fresh = {k: v for k, v in summary.items() if k not in METRICS}
+    fresh["metrics_version"] = metrics_version()
+    fresh.update(episode_metrics(ts, contacts, cfg, summary.get("fall_time_s")))
+    return fresh
+
+
+def refresh_run(run_dir: str) -> dict[str, Any]:
+    """Recompute one run's summary.json in place (atomic replace) and return it."""
+    path = Path(run_dir) / SUMMARY_FILE
+    fresh = recompute_summary(Path(run_dir), json.loads(path.read_text()))
+    tmp = path.with_name(f"{TMP_PREFIX}{SUMMARY_FILE}-{os.getpid()}")
+    tmp.write_text(json.dumps(fresh, indent=2))
+    os.replace(tmp, path)
+    return fresh
+
+
+def refresh_summaries(
+    root: Path, summaries: list[dict[str, Any]], jobs: int = 1, on_done: Callable[[], None] | None = None
+) -> tuple[list[dict[str, Any]], set[str]]:
+    """The summaries with the stale ones recomputed (same order), and the run ids that were."""
+    stale = [i for i, s in enumerate(summaries) if is_stale(s)]
+    dirs = [str(Path(root) / summaries[i]["experiment"] / summaries[i]["run_id"]) for i in stale]
+    out = list(summaries)
+    for i, fresh in zip(stale, _map(refresh_run, dirs, jobs, on_done)):
+        out[i] = fresh
+    return out, {summaries[i]["run_id"] for i in stale}
+
+
+def _map(fn: Callable[[str], dict], items: list[str], jobs: int, on_done: Callable[[], None] | None) -> Iterable[dict]:
+    if jobs <= 1 or len(items) < PARALLEL_FROM:
+        for item in items:
+            yield fn(item)
+            if on_done:
+                on_done()
+        return
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for result in pool.map(fn, items, chunksize=8):
+            yield result
+            if on_done:
+                on_done()
+
+
+def stale_in_store(root: Path) -> list[dict[str, Any]]:
+    """Summaries of every complete run in the store whose metrics are stale."""
+    out = []
+    for path in sorted(Path(root).glob(f"*/*/{SUMMARY_FILE}")):
+        if path.parent.name.startswith(TMP_PREFIX):
+            continue
+        try:
+            s = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue  # a damaged run is the store check's business, not the metrics'
+        if isinstance(s, dict) and is_stale(s) and "experiment" in s and "run_id" in s:
+            out.append(s)
+    return out
+
+
+def refresh_store(root: Path, jobs: int = 1, on_done: Callable[[], None] | None = None) -> int:
+    """Recompute every stale summary in the store, then each affected experiment's summary table (for
+    the same runs as before). Returns how many summaries were recomputed."""
+    from repro.store.execute import write_experiment_summary
+    from repro.store.runstore import RunStore
+
+    stale = stale_in_store(root)
+    _, ids = refresh_summaries(root, stale, jobs, on_done)
+    store = RunStore(Path(root))
+    for experiment in sorted({s["experiment"] for s in stale}):
+        table = Path(root) / experiment / "summary.parquet"
+        if table.is_file():
+            write_experiment_summary(store, experiment, set(pd.read_parquet(table, columns=["run_id"]).run_id))
+    return len(ids)

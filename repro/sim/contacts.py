@@ -1,0 +1,89 @@
+"""contacts.parquet: the feet's contact state at every physics step (not only every control step).
+
+Touchdown impacts last a few physics steps, so the touchdown metrics (repro.metrics) need the
+physics rate. One row per physics step, time `t_s` = j * timestep, the state at the start of step j
+(MuJoCo computes sensors in mj_forward, before it integrates). Per leg (LF, RF, LH, RH):
+
+- `n_<leg>`: number of contact points between the foot and the ground (0 = in the air);
+- `fn_<leg>_n`: normal ground force on the foot [N] (the net force along the surface normal);
+- `ft_<leg>_n`: magnitude of its tangential (friction) part [N];
+- `vz_<leg>_mps`: vertical velocity of the foot site (the foot's centre) [m/s], world z;
+- `slip_<leg>_mps`: tangential speed of the foot's material point at the force-weighted contact point
+  [m/s] (NaN in the air). For a foot rolling without slipping it is 0 while the centre moves.
+
+The surface normal is the terrain's at the contact point (z on flat ground).
+
+How it is captured cheaply: a control period is `substeps` physics steps. The control log already
+holds the sensors of each period's last step (it reads them at the next control step), so the loop
+copies sensordata only after the other substeps (`ContactLog.inner`, ~3 % of the loop's time).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from repro.control.gait import LEG_NAMES
+from repro.sim.physics import foot_contact_state
+
+PER_LEG = (("n", ""), ("fn", "_n"), ("ft", "_n"), ("vz", "_mps"), ("slip", "_mps"))
+COLUMNS = ["t_s"] + [f"{name}_{leg}{suffix}" for name, suffix in PER_LEG for leg in LEG_NAMES]
+SLOPE_STEP_M = 1e-3  # finite-difference step of the terrain normal
+
+
+def contact_cols(name: str) -> list[str]:
+    suffix = dict(PER_LEG)[name]
+    return [f"{name}_{leg}{suffix}" for leg in LEG_NAMES]
+
+
+class ContactLog:
+    """Sensordata after each inner physics step of every control period (all but the last)."""
+
+    def __init__(self, n_periods: int, substeps: int, nsensor: int) -> None:
+        self.inner = substeps - 1
+        self.buffer = np.full((n_periods, self.inner, nsensor), np.nan)
+        self.periods = 0  # control periods whose physics steps all ran; the episode loop sets it
+        self.tail: np.ndarray | None = None  # sensordata after the loop (the last period's last step)
+
+
+def physics_rate_sensordata(control_sensordata: np.ndarray, clog: ContactLog) -> np.ndarray:
+    """(periods * substeps, nsensor): sensordata of every physics step, in time order.
+
+    Control row k+1 holds the sensors of period k's last physics step; the last period's come from
+    `tail`."""
+    p = clog.periods
+    last = np.vstack([control_sensordata[1:], clog.tail[None, :]])[:p]
+    steps = np.concatenate([clog.buffer[:p], last[:, None, :]], axis=1)
+    return steps.reshape(-1, steps.shape[-1])
+
+
+def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(..., 3) unit normals of the ground surface under (x, y) (central differences)."""
+    e = SLOPE_STEP_M
+    gx = (terrain.heights_at(x + e, y) - terrain.heights_at(x - e, y)) / (2 * e)
+    gy = (terrain.heights_at(x, y + e) - terrain.heights_at(x, y - e)) / (2 * e)
+    n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.DataFrame:
+    """The columns above from physics-rate sensordata rows (n, nsensordata)."""
+    s = foot_contact_state(sensordata, ids)
+    n = len(sensordata)
+    count, force, point = s["count"], s["force"], s["point"]
+    touching = count > 0
+    normal = surface_normals(terrain, point[..., 0], point[..., 1])
+    fn = np.einsum("nli,nli->nl", force, normal)
+    ft = np.linalg.norm(force - fn[..., None] * normal, axis=-1)
+    # velocity of the foot's material point at the contact point: v_site + omega x (p_c - p_site)
+    v_point = s["linvel"] + np.cross(s["angvel"], point - s["site"])
+    v_normal = np.einsum("nli,nli->nl", v_point, normal)
+    slip = np.linalg.norm(v_point - v_normal[..., None] * normal, axis=-1)
+    fn, ft = np.where(touching, fn, 0.0), np.where(touching, ft, 0.0)
+    slip = np.where(touching, slip, np.nan)
+    blocks = [count, fn, ft, s["linvel"][..., 2], slip]
+    data = np.column_stack([np.arange(n) * timestep] + blocks)
+    df = pd.DataFrame(data, columns=COLUMNS)
+    for col in contact_cols("n"):
+        df[col] = df[col].astype(np.int8)
+    return df
