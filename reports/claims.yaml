@@ -118,7 +118,7 @@ claims:
     note: "proposed controller; stance-foot slip speed pooled over heights 0.26-0.30 m vs 0.20-0.24 m"
     checks:
       - experiment: terrain-sweep
-        metric: stance_slip_mps
+        metric: contact_slip_mps
         kind: greater
         where: {controller: proposed}
         a: {terrain_height: {gt: 0.24}}
@@ -147,17 +147,57 @@ claims:
         a: {terrain_kind: uneven}
         b: {terrain_kind: flat}
 
+  # Re-registered with the physics-rate metrics (issue 13), before the stop-time runs with the stance
+  # switch were made. The old metric (peak force 50 ms after the control-rate contact flag) caught the
+  # stance load, not the impact. Seen before writing these: one pilot run per mu (seed 0, timed gait),
+  # where every touchdown came 32.5 ms before the end of the swing.
   - id: stop-time-impact
     source: "Sec. 3.3"
     quote: "This trajectory could reduce the impact against the floor."
-    note: "stop time mu = 1/20 against mu = 0 (the composite cycloid of ref. [12]), proposed, flat ground"
+    note: "stop time mu = 1/20 against mu = 0 (the composite cycloid of ref. [12]), proposed, flat ground, the paper's timed gait: touchdown force peak (30 ms window) minus the leg's steady stance load"
     checks:
       - experiment: stop-time
-        metric: peak_touchdown_force_n
+        metric: touchdown_impact_n
         kind: less
-        where: {controller: proposed, terrain_kind: flat}
+        where: {controller: proposed, terrain_kind: flat, axis_gait.stance_on_contact: false}
         a: {axis_swing.mu: 0.05}
         b: {axis_swing.mu: 0.0}
+
+  - id: stop-time-impact-on-contact
+    source: "Sec. 3.3"
+    quote: "This trajectory could reduce the impact against the floor."
+    note: "as stop-time-impact, with stance on contact (a touchdown after half the swing ends it), where the impact is the load taken at touchdown"
+    checks:
+      - experiment: stop-time
+        metric: touchdown_impact_n
+        kind: less
+        where: {controller: proposed, terrain_kind: flat, axis_gait.stance_on_contact: true}
+        a: {axis_swing.mu: 0.05}
+        b: {axis_swing.mu: 0.0}
+
+  - id: stop-time-touchdown-speed
+    source: "Sec. 3.3"
+    quote: "in order to make the horizontal velocity become zero before the vertical velocity"
+    note: "the mechanism behind the impact claim: the foot lands slower with the stop time (mu = 1/20 vs 0, timed gait)"
+    checks:
+      - experiment: stop-time
+        metric: touchdown_speed_mps
+        kind: less
+        where: {controller: proposed, terrain_kind: flat, axis_gait.stance_on_contact: false}
+        a: {axis_swing.mu: 0.05}
+        b: {axis_swing.mu: 0.0}
+
+  - id: stop-time-can-act
+    source: "Sec. 3.3"
+    quote: "The acceleration and velocity on x axis are 0 at the time of t in [0, 1/20 T_y) and t in [19/20 T_y, T_y)"
+    note: "the stop segment can only soften a touchdown that happens in it: at mu = 1/20 (timed gait) at least half of the touchdowns come after 19/20 T_y"
+    checks:
+      - experiment: stop-time
+        metric: touchdown_in_stop_fraction
+        kind: at_least
+        value: 0.5
+        where: {controller: proposed, terrain_kind: flat, axis_gait.stance_on_contact: false}
+        a: {axis_swing.mu: 0.05}
 
   # --- Findings of the sensitivity experiments (issue 7; reports section "Sensitivity"), written as checks
   # before the full runs. The roll "no effect" tolerance, +-0.05 deg on the CI of the difference of mean
@@ -238,7 +278,7 @@ claims:
     note: "the slip claim on a 20 m x 20 m patch (the noise spans one cell whatever the extent: 2.5x steeper than the 50 m default; the 20 s walk stays on it); proposed controller, heights 0.26-0.30 vs 0.20-0.24 m"
     checks:
       - experiment: terrain-scale-20
-        metric: stance_slip_mps
+        metric: contact_slip_mps
         kind: greater
         where: {controller: proposed}
         a: {terrain_height: {gt: 0.24}}

@@ -17,8 +17,9 @@ from repro.report.data import CONTROLLERS, load_runs
 
 CTRLS = list(CONTROLLERS)
 BASE = {"gait": "trot", "status": "ok", "fell": False, "fall_time_s": np.nan, "distance_m": 7.5, "duration_s": 20.0,
-        "mean_forward_speed_mps": 0.38, "roll_rms_deg": 0.2, "pitch_rms_deg": 0.1, "stance_slip_mps": 0.02,
-        "peak_touchdown_force_n": 300.0, "terrain_kind": "flat", "terrain_height": np.nan, "terrain_size_x": np.nan,
+        "mean_forward_speed_mps": 0.38, "roll_rms_deg": 0.2, "pitch_rms_deg": 0.1, "contact_slip_mps": 0.02,
+        "touchdown_impact_n": -300.0, "touchdown_speed_mps": 0.1, "touchdown_in_stop_fraction": 0.0,
+        "touchdown_force_rate_n_per_s": 3e4, "terrain_kind": "flat", "terrain_height": np.nan, "terrain_size_x": np.nan,
         "terrain_size_y": np.nan, "controller": "proposed"}
 
 
@@ -53,10 +54,11 @@ def store(tmp_path_factory) -> Path:
                      "mean_forward_speed_mps": 0.3 + w, "axis_robot.foot.half_width": w, "axis_controller.name": c,
                      "axis_terrain": t, "axis_seed": s, **_terrain(t)})
     _write(root, "foot-shape", rows)
-    # stop time: force falls with mu
-    _write(root, "stop-time", [{"seed": s, "peak_touchdown_force_n": 400.0 - 1000 * mu + s, "axis_swing.mu": mu,
-                                "axis_controller.name": "proposed", "axis_seed": s}
-                               for mu, s in itertools.product((0.0, 0.05, 0.1, 0.2), range(3))])
+    # stop time: impact falls with mu in the timed gait, rises with it with stance on contact
+    _write(root, "stop-time", [{"seed": s, "touchdown_impact_n": (-300.0 - 1000 * mu if not on else -100 + 1000 * mu) + s,
+                                "touchdown_in_stop_fraction": float(mu >= 0.1), "axis_swing.mu": mu,
+                                "axis_gait.stance_on_contact": on, "axis_controller.name": "proposed", "axis_seed": s}
+                               for on, mu, s in itertools.product((False, True), (0.0, 0.05, 0.1, 0.2), range(3))])
     # roll gains: no effect at all
     _write(root, "roll-gains", [{"seed": s, "roll_rms_deg": 0.2 + 0.01 * s, "axis_controller.vmc.k_phi_x": kp,
                                  "axis_controller.vmc.k_omega_x": kw, "axis_terrain": t, "axis_seed": s, **_terrain(t)}
@@ -129,10 +131,11 @@ def test_foot_shape(data):
 
 def test_stop_time(data):
     sec = S.stop_time(data)
-    assert sec.numbers["force_mu0"] == pytest.approx(401.0) and sec.numbers["force_mu005"] == pytest.approx(351.0)
-    assert sec.numbers["force_diff"] == pytest.approx(-50.0)
-    assert "lowest at μ = 0.2 (201 N)" in sec.finding
-    assert len(sec.figure.fig.axes) == 3 and all(len(_containers(a)) == 1 for a in sec.figure.fig.axes)
+    assert sec.numbers["impact_mu0_timed"] == pytest.approx(-299.0) and sec.numbers["impact_mu005_timed"] == pytest.approx(-349.0)
+    assert sec.numbers["impact_mu0_contact"] == pytest.approx(-99.0) and sec.numbers["impact_mu005_contact"] == pytest.approx(-49.0)
+    assert sec.numbers["in_stop_mu005_timed"] == 0.0
+    assert "(difference -50 [" in sec.finding
+    assert len(sec.figure.fig.axes) == 4 and all(len(_containers(a)) == 2 for a in sec.figure.fig.axes)
     plt.close(sec.figure.fig)
 
 

@@ -201,6 +201,8 @@ def evaluate_check(ch: dict[str, Any], summaries: dict[str, pd.DataFrame], comma
     result.a = bootstrap_ci(va)
     if result.a.n == 0:
         result.detail = f"no `{exp}` runs with {label(a_where)}"
+        if len(a_df):
+            result.verdict, result.detail = INCONCLUSIVE, _no_values(a_df, metric, "a")
         return result
     if kind in ("at_most", "at_least"):
         x = float(ch["value"])
@@ -217,6 +219,8 @@ def evaluate_check(ch: dict[str, Any], summaries: dict[str, pd.DataFrame], comma
     result.b = bootstrap_ci(vb)
     if result.b.n == 0:
         result.verdict, result.detail = NO_DATA_VERDICT, f"no `{exp}` runs with {label(b_where)}"
+        if len(b_df):
+            result.verdict, result.detail = INCONCLUSIVE, _no_values(b_df, metric, "b")
         return result
     if kind in ("greater", "less"):
         result.verdict = _side(result.a, result.b, kind)
@@ -243,6 +247,12 @@ def evaluate_check(ch: dict[str, Any], summaries: dict[str, pd.DataFrame], comma
         result.verdict = SUPPORTED if inside else NOT_SUPPORTED if outside else INCONCLUSIVE
         result.detail = f"a − b = {d.mean:.3g} [{d.lo:.3g}, {d.hi:.3g}] vs ±{tol:.3g}"
     return result
+
+
+def _no_values(df: pd.DataFrame, metric: str, side: str) -> str:
+    """Why a group with runs has no values: e.g. a survivors-only metric where every run fell."""
+    falls = int(df.fell.astype(bool).sum()) if "fell" in df.columns else 0
+    return f"{side}'s {len(df)} runs have no `{metric}` ({falls} of them fell; the metric is undefined for them)"
 
 
 def combine(verdicts: list[str]) -> str:

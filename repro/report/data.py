@@ -18,7 +18,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from repro.store.runstore import CONFIG_FILE, PROVENANCE_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
+from repro.store.runstore import CONFIG_FILE, CONTACTS_FILE, PROVENANCE_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
 from repro.store.verify import intact_run, intact_table
 
 # The experiments the report draws on, and what each is for.
@@ -69,6 +69,11 @@ class RunsData:
 
     def timeseries(self, experiment: str, rid: str) -> pd.DataFrame | None:
         path = self.run_dir(experiment, rid) / TIMESERIES_FILE
+        return pd.read_parquet(path) if path.is_file() else None
+
+    def contacts(self, experiment: str, rid: str) -> pd.DataFrame | None:
+        """The run's physics-rate contact table (repro.sim.contacts), if stored."""
+        path = self.run_dir(experiment, rid) / CONTACTS_FILE
         return pd.read_parquet(path) if path.is_file() else None
 
     def config(self, experiment: str, rid: str):

@@ -30,7 +30,7 @@ STYLE = {
 SWEEP_METRICS = (
     ("mean_forward_speed_mps", "forward speed [m/s]"),
     ("roll_rms_deg", "roll RMS [deg]"),
-    ("stance_slip_mps", "stance-foot slip [m/s]"),
+    ("contact_slip_mps", "contact-point slip [m/s]"),
     ("fell", "fall rate [-]"),
 )
 

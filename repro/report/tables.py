@@ -7,25 +7,28 @@ from pathlib import Path
 
 import pandas as pd
 
+from repro.metrics.summary import METRICS as REGISTRY
 from repro.report.claims import ClaimResult, claims_frame
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.stats import Estimate, bootstrap_ci, metric_values
 
-# metric, label with unit, decimals
-METRICS: tuple[tuple[str, str, int], ...] = (
-    ("mean_forward_speed_mps", "forward speed [m/s]", 3),
-    ("roll_rms_deg", "roll RMS [deg]", 2),
-    ("pitch_rms_deg", "pitch RMS [deg]", 2),
-    ("roll_max_abs_deg", "roll max abs [deg]", 2),
-    ("pitch_max_abs_deg", "pitch max abs [deg]", 2),
-    ("yaw_drift_deg", "yaw drift [deg]", 2),
-    ("stance_slip_mps", "stance slip [m/s]", 3),
-    ("peak_touchdown_force_n", "peak touchdown force [N]", 0),
-    ("swing_tracking_rms_m", "swing tracking RMS [m]", 4),
-    ("max_abs_torque_nm", "max abs torque [N m]", 0),
-    ("fell", "fall rate [-]", 2),
-)
-SWEEP_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "stance_slip_mps", "fell")
+# The rows of the metric tables: a short label; unit and decimals come from the registry
+# (repro.metrics.summary.METRICS, where each metric is defined).
+_ROWS = (
+    ("mean_forward_speed_mps", "forward speed, survivors"), ("speed_until_end_mps", "speed to the end or the fall"),
+    ("survival_time_s", "survival time"), ("distance_m", "distance"),
+    ("roll_rms_deg", "roll RMS"), ("roll_std_deg", "roll std"), ("pitch_rms_deg", "pitch RMS"), ("pitch_mean_deg", "pitch mean"),
+    ("pitch_std_deg", "pitch std"), ("roll_max_abs_deg", "roll max abs"), ("pitch_max_abs_deg", "pitch max abs"),
+    ("yaw_drift_deg", "yaw drift"), ("contact_slip_mps", "contact-point slip"),
+    ("foot_centre_speed_in_stance_mps", "foot-centre speed in stance"), ("contacts_per_stance_foot", "contacts per stance foot"),
+    ("touchdown_speed_mps", "touchdown speed"), ("touchdown_impact_n", "touchdown peak − stance load"),
+    ("touchdown_force_rate_n_per_s", "touchdown force rate"), ("touchdown_in_stop_fraction", "touchdowns in the stop segment"),
+    ("swing_tracking_rms_m", "swing tracking RMS"), ("max_abs_torque_nm", "max abs torque"),
+)  # fmt: skip
+METRICS: tuple[tuple[str, str, int], ...] = tuple(
+    (name, f"{label} [{REGISTRY[name].unit}]", REGISTRY[name].digits) for name, label in _ROWS
+) + (("fell", "fall rate [-]", 2),)
+SWEEP_METRICS = ("mean_forward_speed_mps", "roll_rms_deg", "pitch_rms_deg", "contact_slip_mps", "fell")
 CSV_FLOAT = "%.6g"
 
 
@@ -115,26 +118,34 @@ def sweep_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
     return pd.DataFrame(rows), "\n".join(md)
 
 
-STOP_TIME_METRICS = ("peak_touchdown_force_n", "mean_forward_speed_mps", "swing_tracking_rms_m", "stance_slip_mps", "fell")
+STOP_TIME_METRICS = ("touchdown_in_stop_fraction", "touchdown_speed_mps", "touchdown_peak_n", "touchdown_impact_n",
+                     "touchdown_force_rate_n_per_s", "mean_forward_speed_mps", "fell")  # fmt: skip
+STANCE_SWITCH = "axis_gait.stance_on_contact"
 
 
 def stop_time_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
-    """stop-time: rows mu, columns metrics (proposed controller, flat ground)."""
+    """stop-time: rows (gait: timed / stance on contact) x mu, columns metrics (proposed, flat ground)."""
     df = data.summary("stop-time")
     col = "axis_swing.mu"
     if len(df) == 0 or col not in df.columns:
         return None
     labels = {m: (lab, d) for m, lab, d in METRICS}
+    labels["touchdown_peak_n"] = (f"touchdown peak [{REGISTRY['touchdown_peak_n'].unit}]", 0)
+    switch = df[STANCE_SWITCH].astype(bool) if STANCE_SWITCH in df.columns else pd.Series(False, index=df.index)
     rows, body = [], []
-    for mu in sorted(pd.to_numeric(df[col]).unique()):
-        g = df[(pd.to_numeric(df[col]) - mu).abs() < 1e-12]
-        cells = [f"{mu:g}", f"{len(g)}"]
-        for m in STOP_TIME_METRICS:
-            e = bootstrap_ci(metric_values(g, m))
-            rows.append({"mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n})
-            cells.append(_fmt(e, labels[m][1]))
-        body.append(cells)
-    md = _md(["μ", "runs"] + [labels[m][0] for m in STOP_TIME_METRICS], body)
+    for on in sorted(switch.unique()):
+        for mu in sorted(pd.to_numeric(df[col]).unique()):
+            g = df[switch.eq(on).to_numpy() & ((pd.to_numeric(df[col]) - mu).abs() < 1e-12).to_numpy()]
+            if not len(g):
+                continue
+            cells = ["stance on contact" if on else "timed (paper)", f"{mu:g}", f"{len(g)}"]
+            for m in STOP_TIME_METRICS:
+                e = bootstrap_ci(metric_values(g, m))
+                rows.append({"stance_on_contact": bool(on), "mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo,
+                             "ci_hi": e.hi, "n": e.n})  # fmt: skip
+                cells.append(_fmt(e, labels[m][1]))
+            body.append(cells)
+    md = _md(["gait", "μ", "runs"] + [labels[m][0] for m in STOP_TIME_METRICS], body)
     return pd.DataFrame(rows), md
 
 

@@ -77,17 +77,27 @@ class _Ids:
         if (self.qpos < 0).any() or (self.foot_sites < 0).any() or (self.foot_geoms < 0).any():
             raise ValueError("model is missing a quadruped joint, foot site or foot geom")
 
-        def sensor_adr(suffix: str) -> np.ndarray:
-            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{ROBOT_PREFIX}{leg}_{suffix}") for leg in LEG_NAMES]
+        # sensordata addresses per foot (repro.model.robot.FOOT_SENSORS)
+        feet = FootSensors(m, ROBOT_PREFIX)
+        self.contact_sensors, self.foot_pos_sensors = feet.contact_sensors, feet.foot_pos_sensors
+        self.foot_linvel_sensors, self.foot_angvel_sensors = feet.foot_linvel_sensors, feet.foot_angvel_sensors
+
+
+class FootSensors:
+    """sensordata addresses of the foot sensors (repro.model.robot.FOOT_SENSORS), per leg, by name:
+    `<prefix><leg>_contact`, `<prefix><leg>_foot_framepos`, ..."""
+
+    def __init__(self, m: mujoco.MjModel, prefix: str = ""):
+        def adr(suffix: str) -> np.ndarray:
+            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{prefix}{leg}_{suffix}") for leg in LEG_NAMES]
             if min(ids) < 0:
                 raise ValueError(f"model is missing a foot sensor '{suffix}'")
             return np.array([m.sensor_adr[i] for i in ids])
 
-        # sensordata addresses per foot (repro.model.robot.FOOT_SENSORS)
-        self.contact_sensors = sensor_adr("contact")
-        self.foot_pos_sensors = sensor_adr("foot_framepos")
-        self.foot_linvel_sensors = sensor_adr("foot_framelinvel")
-        self.foot_angvel_sensors = sensor_adr("foot_frameangvel")
+        self.contact_sensors = adr("contact")
+        self.foot_pos_sensors = adr("foot_framepos")
+        self.foot_linvel_sensors = adr("foot_framelinvel")
+        self.foot_angvel_sensors = adr("foot_frameangvel")
 
 
 def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +116,7 @@ def _vec(sensordata: np.ndarray, adr: np.ndarray, first: int = 0) -> np.ndarray:
     return np.stack([sensordata[:, adr + first + k] for k in range(3)], axis=-1)
 
 
-def foot_contact_state(sensordata: np.ndarray, ids: _Ids) -> dict[str, np.ndarray]:
+def foot_contact_state(sensordata: np.ndarray, ids: "_Ids | FootSensors") -> dict[str, np.ndarray]:
     """Rows of sensordata -> per foot: `count` (n, 4) of contacts, ground `force` on the foot (n, 4, 3),
     force-weighted contact `point`, and the foot site's `site` position, `linvel` and `angvel` (world)."""
     adr = ids.contact_sensors

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
 from repro.report import figures as F
@@ -21,46 +22,66 @@ from repro.report.tables import _md
 def stop_time(data: RunsData) -> Section:
     sec = Section("stop-time", "Stop time μ of the swing (Sec. 3.3)", "stop-time")
     df = data.summary("stop-time")
-    col = "axis_swing.mu"
+    col, switch_col = "axis_swing.mu", "axis_gait.stance_on_contact"
     if len(df) == 0 or col not in df.columns:
         return sec
-    df = df.assign(mu=pd.to_numeric(df[col]))
+    on = df[switch_col].astype(bool) if switch_col in df.columns else pd.Series(False, index=df.index)
+    df = df.assign(mu=pd.to_numeric(df[col]), on_contact=on.to_numpy())
     mus = sorted(df.mu.unique())
-    metrics = (("peak_touchdown_force_n", "peak touchdown force [N]", 0), ("stance_slip_mps", "stance slip [m/s]", 4),
-               ("roll_rms_deg", "roll RMS [deg]", 3))
-    est = {(mu, m): _est(df[_close(df.mu, mu)], m, alive=False) for mu in mus for m, _, _ in metrics}
-    rows = [{"mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n}
-            for (mu, m), e in est.items()]
-    body = [[f"{mu:g}", _kn(df[_close(df.mu, mu)])] + [_ci(est[mu, m], d) for m, _, d in metrics] for mu in mus]
-    sec.table = (pd.DataFrame(rows), _md(["μ", "falls/runs"] + [lab for _, lab, _ in metrics], body))
+    gaits = [(False, "timed gait (paper)", F.COLORS["proposed"], "o"), (True, "stance on contact", "#b2182b", "s")]
+    gaits = [g for g in gaits if (df.on_contact == g[0]).any()]
+    metrics = (("touchdown_in_stop_fraction", "touchdowns in the stop segment [-]", 2),
+               ("touchdown_speed_mps", "touchdown speed [m/s]", 3),
+               ("touchdown_impact_n", "touchdown peak − stance load [N]", 0),
+               ("touchdown_force_rate_n_per_s", "touchdown force rate [N/s]", 0))  # fmt: skip
+
+    def cell(sw: bool, mu: float) -> pd.DataFrame:
+        return df[(df.on_contact == sw).to_numpy() & np.asarray(_close(df.mu, mu))]
+
+    est = {(sw, mu, m): _est(cell(sw, mu), m, alive=False) for sw, *_ in gaits for mu in mus for m, _, _ in metrics}
+    rows = [{"stance_on_contact": sw, "mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n}
+            for (sw, mu, m), e in est.items()]  # fmt: skip
+    body = [[lab, f"{mu:g}", _kn(cell(sw, mu))] + [_ci(est[sw, mu, m], d) for m, _, d in metrics]
+            for sw, lab, _, _ in gaits for mu in mus]  # fmt: skip
+    sec.table = (pd.DataFrame(rows), _md(["gait", "μ", "falls/runs"] + [lab for _, lab, _ in metrics], body))
     with plt.rc_context(F.STYLE):
-        fig, axes = plt.subplots(1, 3, figsize=(7.2, 2.6), layout="constrained")
-        for ax, (m, lab, _), letter in zip(axes, metrics, "abc"):
-            _errorbar(ax, mus, [est[mu, m] for mu in mus], F.COLORS["proposed"], "o", CONTROLLERS["proposed"])
+        fig, axes = plt.subplots(1, 4, figsize=(9.6, 2.7), layout="constrained")
+        for ax, (m, lab, _), letter in zip(axes, metrics, "abcd"):
+            for k, (sw, glab, color, marker) in enumerate(gaits):
+                dx = 0.004 * (k - 0.5)
+                for mu in mus:  # every run, beside its cell's mean and CI
+                    y = pd.to_numeric(cell(sw, mu)[m], errors="coerce").dropna()
+                    ax.plot(np.full(len(y), mu + 3 * dx), y, ".", color=color, alpha=0.35, ms=3)
+                _errorbar(ax, [mu + dx for mu in mus], [est[sw, mu, m] for mu in mus], color, marker, glab)
             ax.axvline(0.05, color="#777777", lw=0.8, ls=":", label="paper's μ = 1/20")
-            ax.set(xlabel="stop-time scale μ [-]", ylabel=lab, title=f"({letter}) {lab.split(' [')[0]}")
+            ax.set(xlabel="stop-time scale μ [-]", title=f"({letter}) {lab.split(' [')[0]}")
+            ax.set_ylabel(lab)
             ax.set_xticks(mus)
         F._figure_legend(fig, axes)
-    n = df.groupby("mu").size()
+    n = df.groupby(["on_contact", "mu"]).size()
     sec.figure = F.FigureResult(
         "fig_sens_stop_time", "Stop time", fig,
-        f"Stop time T_p = μT_y (eq. 3): peak touchdown force, stance-foot slip and roll RMS against μ, proposed "
-        f"controller on flat ground, mean and 95 % bootstrap CI over seeds (n = {n.min()}-{n.max()}); μ = 0 is the "
-        "composite cycloid of ref. [12].")
-    if 0.0 in mus and any(abs(m - 0.05) < 1e-9 for m in mus):
-        m05 = next(m for m in mus if abs(m - 0.05) < 1e-9)
-        f0, f5 = est[0.0, "peak_touchdown_force_n"], est[m05, "peak_touchdown_force_n"]
-        d = bootstrap_diff(metric_values(df[_close(df.mu, m05)], "peak_touchdown_force_n"),
-                           metric_values(df[_close(df.mu, 0.0)], "peak_touchdown_force_n"))
-        fmin = min(mus, key=lambda mu: est[mu, "peak_touchdown_force_n"].mean)
-        s0, s5 = est[0.0, "stance_slip_mps"], est[m05, "stance_slip_mps"]
-        r0, r5 = est[0.0, "roll_rms_deg"], est[m05, "roll_rms_deg"]
-        sec.numbers.update(force_mu0=f0.mean, force_mu005=f5.mean, force_diff=d.mean, slip_mu0=s0.mean,
-                           slip_mu005=s5.mean)
-        sec.finding = (f"Peak touchdown force is {_ci(f5, 0)} N with the paper's μ = 1/20 against {_ci(f0, 0)} N "
-                       f"with μ = 0 (difference {_ci(d, 0)} N); over μ = {', '.join(f'{m:g}' for m in mus)} it is "
-                       f"lowest at μ = {fmin:g} ({est[fmin, 'peak_touchdown_force_n'].mean:.0f} N). Stance slip "
-                       f"{_ci(s5, 4)} vs {_ci(s0, 4)} m/s, roll RMS {_ci(r5, 3)} vs {_ci(r0, 3)} deg (μ = 1/20 vs 0).")
+        f"Stop time T_p = μT_y (eq. 3), proposed controller on flat ground, with the paper's timed gait and with "
+        f"stance on contact: (a) the fraction of touchdowns after the stop segment has begun (where it can act), "
+        f"(b) the foot's vertical speed at the first physics step of contact, (c) the touchdown force peak "
+        f"(30 ms window) minus the leg's steady stance load, (d) the peak force rate; every run (dots) and the "
+        f"mean with its 95 % bootstrap CI (n = {n.min()}-{n.max()} seeds); μ = 0 is the composite cycloid of ref. [12].")
+    m05 = next((m for m in mus if abs(m - 0.05) < 1e-9), None)
+    if 0.0 in mus and m05 is not None:
+        words = []
+        for sw, glab, _, _ in gaits:
+            i0, i5 = est[sw, 0.0, "touchdown_impact_n"], est[sw, m05, "touchdown_impact_n"]
+            v0, v5 = est[sw, 0.0, "touchdown_speed_mps"], est[sw, m05, "touchdown_speed_mps"]
+            f5 = est[sw, m05, "touchdown_in_stop_fraction"]
+            d = bootstrap_diff(metric_values(cell(sw, m05), "touchdown_impact_n"),
+                               metric_values(cell(sw, 0.0), "touchdown_impact_n"))
+            key = "contact" if sw else "timed"
+            sec.numbers.update({f"impact_mu0_{key}": i0.mean, f"impact_mu005_{key}": i5.mean,
+                                f"in_stop_mu005_{key}": f5.mean})
+            words.append(f"{glab}: at μ = 1/20, {_ci(f5, 2)} of touchdowns come after the stop segment has begun; "
+                         f"touchdown speed {_ci(v5, 3)} vs {_ci(v0, 3)} m/s and peak − stance load {_ci(i5, 0)} vs "
+                         f"{_ci(i0, 0)} N (difference {_ci(d, 0)} N) at μ = 1/20 vs 0")
+        sec.finding = "; ".join(words) + "."
     return sec
 
 

@@ -19,9 +19,9 @@ from repro.report.tables import _md
 
 
 def _patch_info(data: RunsData, exp: str, row: pd.Series) -> dict[str, float]:
-    """Did a foot leave the patch, when, and the stance slip while all feet were still on it."""
+    """Did a foot leave the patch, when, and the contact-point slip while all feet were still on it."""
     from repro.control.gait import LEG_NAMES
-    from repro.sim.metrics import _stance_slip
+    from repro.metrics.summary import METRICS, RunData
 
     sx, sy = float(row.terrain_size_x), float(row.terrain_size_y)
     ts = data.timeseries(exp, row.run_id)
@@ -36,9 +36,13 @@ def _patch_info(data: RunsData, exp: str, row: pd.Series) -> dict[str, float]:
     left = bool(off.any())
     t_leave = float(t[np.argmax(off)]) if left else np.nan
     start = cfg.stats_start if cfg is not None else 1.0
-    w = ts[(t >= start) & ((t < t_leave) if left else True)]
-    dt = float(t[1] - t[0]) if len(t) > 1 else np.nan
-    slip = _stance_slip(w, dt) if len(w) > 2 else np.nan
+    contacts = data.contacts(exp, row.run_id)
+    slip = np.nan
+    if cfg is not None and contacts is not None:
+        before = ts[(t < t_leave) if left else np.ones(len(t), dtype=bool)]
+        on_patch = contacts[(contacts.t_s < t_leave) if left else np.ones(len(contacts), dtype=bool)]
+        if len(before) > 2 and before.t_s.iloc[-1] > start:
+            slip = METRICS["contact_slip_mps"].compute(RunData(before, on_patch, cfg, None))
     return {"left_patch": left, "t_leave_s": t_leave, "slip_on_patch_mps": slip, "max_x_m": float(ts.trunk_x_m.max())}
 
 
@@ -60,7 +64,7 @@ def terrain_scale(data: RunsData) -> Section:
     for s in sizes:
         for h in heights:
             g = df[_close(df.terrain_size_x, s) & _close(df.terrain_height, h)]
-            e = {"fell": _rate(g), "stance_slip_mps": _est(g, "stance_slip_mps", alive=False),
+            e = {"fell": _rate(g), "contact_slip_mps": _est(g, "contact_slip_mps", alive=False),
                  "slip_on_patch_mps": _est(g, "slip_on_patch_mps", alive=False),
                  "distance_m": _est(g, "distance_m", alive=False)}
             est[s, h] = (e, g)
@@ -70,10 +74,10 @@ def terrain_scale(data: RunsData) -> Section:
                          **{f"{m}_{k}": getattr(x, k) for m, x in e.items()
                             for k in ("mean", "lo", "hi")}})
             body.append([f"{s:g}", f"{h:.2f}", _kn(g), f"{int(g.fell_on_patch.sum())}", f"{nl}/{len(g)}",
-                         _ci(e["distance_m"], 2), _ci(e["stance_slip_mps"], 4), _ci(e["slip_on_patch_mps"], 4)])
+                         _ci(e["distance_m"], 2), _ci(e["contact_slip_mps"], 4), _ci(e["slip_on_patch_mps"], 4)])
     sec.table = (pd.DataFrame(rows), _md(
         ["patch [m]", "terrain z [m]", "falls/runs", "falls on the patch", "left the patch", "distance [m]",
-         "stance slip [m/s]", "slip on the patch [m/s]"], body))
+         "contact-point slip [m/s]", "contact-point slip on the patch [m/s]"], body))
     colors = {50.0: "#1f5fbf", 20.0: "#2a9d3c", 10.0: "#e07b00", 5.0: "#b2182b"}
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 3, figsize=(7.2, 2.9), sharex=True, layout="constrained")
@@ -86,7 +90,7 @@ def terrain_scale(data: RunsData) -> Section:
             if 0.5 * s < 12:
                 axes[2].axhline(0.5 * s, color=c, lw=0.8, ls=":")
         axes[0].set(ylabel="fall rate [-]", title="(a) fall rate", ylim=(-0.05, 1.05))
-        axes[1].set(ylabel="stance slip on the patch [m/s]", title="(b) slip while on the patch")
+        axes[1].set(ylabel="contact-point slip on the patch [m/s]", title="(b) slip while on the patch")
         axes[2].set(ylabel="distance walked [m]", title="(c) distance (dotted: patch edge)")
         for ax in axes:
             ax.set_xlabel("terrain z dimension [m]")
@@ -94,7 +98,7 @@ def terrain_scale(data: RunsData) -> Section:
         F._figure_legend(fig, axes)
     sec.figure = F.FigureResult(
         "fig_sens_terrain_scale", "Terrain extent", fig,
-        "Extent of the uneven patch (square, Webots default 50 m): fall rate, stance slip while every foot is on "
+        "Extent of the uneven patch (square, Webots default 50 m): fall rate, contact-point slip while every foot is on "
         "the patch, and distance walked in 20 s against the terrain z dimension; mean and 95 % bootstrap CI over "
         "terrain seeds. The noise spans one base cell whatever the extent, so a smaller patch is steeper; the "
         "dotted lines mark the edge of patches shorter than the walk, beyond which the ground is a plane at the "
