@@ -86,7 +86,8 @@ def _register() -> list[Assumption]:
             "'the height from the hip joint to the ground'; 0.6 m in Sec. 3.4",
             "With a constant 0.6 m the swing started and ended 2 cm off the ground the robot stood on (VMC holds "
             "h_b ~0.62 m): late touchdowns, 1208 N mean touchdown peaks and 0.065 m/s slip, against 278 N and "
-            "0.018 m/s with the measured height.",
+            "0.018 m/s with the measured height (measured with the first metrics: peak force 50 ms after the "
+            "control-rate contact flag, and the foot centre's speed in stance).",
         ),
         Assumption(
             "A-mass", "M in eq. 21",
@@ -119,7 +120,7 @@ def _register() -> list[Assumption]:
             f"{d.physics.timestep * 1000:g} ms, {d.physics.integrator}, control every {d.physics.substeps} steps "
             f"({d.physics.control_hz:g} Hz)",
             "Webots, 200 Hz control; basic timestep not given",
-            "The largest dt whose key metrics (speed, roll and pitch RMS, slip, fall) agree with dt/2 within 5 % "
+            "The largest dt whose key metrics (speed, roll and pitch RMS, foot-centre speed in stance, fall) agree with dt/2 within 5 % "
             "for the proposed controller on flat and uneven ground (10 s, seed 0): 5 ms failed (slip 7.3 % off on "
             "flat), 2.5 ms agreed within 3.8 %. The baselines are chaotic: their single-run metrics differ by "
             "8-95 % between dt and dt/2 at every dt tried (2.5 down to 0.5 ms), so they are compared over seeds "

@@ -189,6 +189,13 @@ def test_episode_logs_every_physics_step():
 runner = CliRunner()
 
 
+def _as_written_by_older_metrics(run, summary: dict) -> None:
+    """A summary.json of an older metric version, in an intact run (its manifest updated by the store)."""
+    from repro.store.runstore import RunStore
+
+    RunStore(run.parent.parent).replace_files(run.parent.name, run.name, {"summary.json": json.dumps(summary).encode()})
+
+
 def test_a_metric_change_recomputes_summaries_without_simulating(tmp_path):
     args = ["run", "flat-trot", "--duration", "2", "--out", str(tmp_path), "--no-record", "-j", "1"]
     assert runner.invoke(app, args).exit_code == 0
@@ -197,8 +204,7 @@ def test_a_metric_change_recomputes_summaries_without_simulating(tmp_path):
     good = json.loads(summary_path.read_text())
     assert good["metrics_version"] == metrics_version()
     tables = {name: (run / name).read_bytes() for name in ("timeseries.parquet", "contacts.parquet", "config.yaml")}
-    stale = good | {"metrics_version": "older", "roll_rms_deg": 999.0}
-    summary_path.write_text(json.dumps(stale))
+    _as_written_by_older_metrics(run, good | {"metrics_version": "older", "roll_rms_deg": 999.0})
 
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
@@ -218,7 +224,7 @@ def test_the_report_recomputes_a_stale_store_first(tmp_path):
     assert runner.invoke(app, args).exit_code == 0
     (run,) = [p for p in (tmp_path / "flat-trot").iterdir() if p.is_dir()]
     good = json.loads((run / "summary.json").read_text())
-    (run / "summary.json").write_text(json.dumps(good | {"metrics_version": "older", "pitch_std_deg": -1.0}))
+    _as_written_by_older_metrics(run, good | {"metrics_version": "older", "pitch_std_deg": -1.0})
     assert refresh_store(tmp_path) == 1
     assert json.loads((run / "summary.json").read_text())["pitch_std_deg"] == good["pitch_std_deg"]
     table = pd.read_parquet(tmp_path / "flat-trot" / "summary.parquet")

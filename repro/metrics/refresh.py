@@ -9,7 +9,6 @@ neither do the tables.
 from __future__ import annotations
 
 import json
-import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -20,7 +19,9 @@ import yaml
 from repro.config.schema import RunConfig
 from repro.metrics import metrics_version
 from repro.metrics.summary import METRICS, episode_metrics
-from repro.store.runstore import CONFIG_FILE, CONTACTS_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
+from repro.store.runstore import (
+    CONFIG_FILE, CONTACTS_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX, RunStore, StoreError,
+)  # fmt: skip
 
 PARALLEL_FROM = 40  # below this many stale runs a process pool costs more than it saves
 
@@ -41,13 +42,17 @@ def recompute_summary(run_dir: Path, summary: dict[str, Any]) -> dict[str, Any]:
     return fresh
 
 
-def refresh_run(run_dir: str) -> dict[str, Any]:
-    """Recompute one run's summary.json in place (atomic replace) and return it."""
-    path = Path(run_dir) / SUMMARY_FILE
-    fresh = recompute_summary(Path(run_dir), json.loads(path.read_text()))
-    tmp = path.with_name(f"{TMP_PREFIX}{SUMMARY_FILE}-{os.getpid()}")
-    tmp.write_text(json.dumps(fresh, indent=2))
-    os.replace(tmp, path)
+def refresh_run(run_dir: str) -> dict[str, Any] | None:
+    """Recompute one run's summary.json and replace it through the store (atomic, manifest updated);
+    None for a damaged run, which is left to `repro run` / `repro verify` to redo."""
+    folder = Path(run_dir)
+    store, experiment, rid = RunStore(folder.parent.parent), folder.parent.name, folder.name
+    try:
+        fresh = recompute_summary(folder, json.loads((folder / SUMMARY_FILE).read_text()))
+        # replace_files verifies the run's manifest first: a damaged run is never given new metrics
+        store.replace_files(experiment, rid, {SUMMARY_FILE: json.dumps(fresh, indent=2).encode()})
+    except (StoreError, OSError, ValueError):  # ValueError: an unreadable table or config
+        return None
     return fresh
 
 
@@ -57,13 +62,16 @@ def refresh_summaries(
     """The summaries with the stale ones recomputed (same order), and the run ids that were."""
     stale = [i for i, s in enumerate(summaries) if is_stale(s)]
     dirs = [str(Path(root) / summaries[i]["experiment"] / summaries[i]["run_id"]) for i in stale]
-    out = list(summaries)
+    out, done = list(summaries), set()
     for i, fresh in zip(stale, _map(refresh_run, dirs, jobs, on_done)):
-        out[i] = fresh
-    return out, {summaries[i]["run_id"] for i in stale}
+        if fresh is not None:
+            out[i] = fresh
+            done.add(summaries[i]["run_id"])
+    return out, done
 
 
-def _map(fn: Callable[[str], dict], items: list[str], jobs: int, on_done: Callable[[], None] | None) -> Iterable[dict]:
+def _map(fn: Callable[[str], dict | None], items: list[str], jobs: int,
+         on_done: Callable[[], None] | None) -> Iterable[dict | None]:  # fmt: skip
     if jobs <= 1 or len(items) < PARALLEL_FROM:
         for item in items:
             yield fn(item)
@@ -96,7 +104,6 @@ def refresh_store(root: Path, jobs: int = 1, on_done: Callable[[], None] | None 
     """Recompute every stale summary in the store, then each affected experiment's summary table (for
     the same runs as before). Returns how many summaries were recomputed."""
     from repro.store.execute import write_experiment_summary
-    from repro.store.runstore import RunStore
 
     stale = stale_in_store(root)
     _, ids = refresh_summaries(root, stale, jobs, on_done)
