@@ -109,8 +109,8 @@ def test_every_shipped_experiment_is_valid():
 
 
 def test_sweep_expansion_counts():
-    assert len(expand(load_experiment("terrain-sweep"))) == 3 * 6 * 5
-    assert len(expand(load_experiment("controller-comparison"))) == 3 * 2 * 5
+    assert len(expand(load_experiment("terrain-sweep"))) == 3 * 6 * 10
+    assert len(expand(load_experiment("controller-comparison"))) == 3 * 2 * 30
     assert len(expand(load_experiment("flat-trot"))) == 1
     exp = with_overrides(load_experiment("terrain-sweep"), seeds=2, sets=["sweep.terrain.height=[0.2, 0.3]"])
     runs = expand(exp)
@@ -161,7 +161,9 @@ def _experiment_file(tmp_path: Path, n_seeds: int, duration: float = 1.0) -> Pat
 
 
 def _complete_runs(store: Path) -> list[Path]:
-    return sorted(p for p in (store / "mini").iterdir() if p.is_dir() and (p / "summary.json").exists())
+    # not the staging folders (.tmp-*): they hold a summary.json before their manifest and rename
+    return sorted(p for p in (store / "mini").iterdir()
+                  if p.is_dir() and not p.name.startswith(".tmp-") and (p / "summary.json").exists())
 
 
 def test_second_run_simulates_nothing_and_force_reruns(tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from dm_control import mjcf
 
 from repro.config.files import load_terrain_file
-from repro.config.schema import FlatTerrain, UnevenTerrain
+from repro.config.schema import FlatTerrain, PlaneTerrain, UnevenTerrain
 from repro.model.terrain import (
     WbRandom,
     _proto_height_sequence,
@@ -218,8 +218,16 @@ def test_constant_field_guard() -> None:
     assert z == pytest.approx(surface.start_height, abs=1e-9)
 
 
-def test_flat_plane() -> None:
+def test_flat_ground_is_a_zero_heightfield() -> None:
     root, surface, physics = _build(FlatTerrain(), friction=1.0)
+    assert root.find("geom", "terrain").type == "hfield"
+    assert surface.kind == "flat" and np.ptp(surface.heights) == 0.0 and surface.height_at(3.0, -2.0) == 0.0
+    z, gid = _ray_down(physics, 1.0, 2.0, 1.0)
+    assert gid == physics.model.name2id("terrain", "geom") and z == pytest.approx(0.0, abs=1e-9)
+
+
+def test_plane() -> None:
+    root, surface, physics = _build(PlaneTerrain(), friction=1.0)
     geom = root.find("geom", "ground")
     assert geom is not None and geom.type == "plane"
     assert surface.heights is None and surface.height_at(3.0, -2.0) == 0.0 and surface.start_height == 0.0

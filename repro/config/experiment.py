@@ -17,6 +17,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from repro.config.files import EXPERIMENTS_DIR, ConfigError, parse_yaml, read_yaml_lines, resolve_named
+from repro.config.randomize import with_drawn_conditions
 from repro.config.schema import ExperimentConfig, RunConfig
 
 # Limits of one experiment (the shipped ones: paper 140 runs, sensitivity 756). The grid's size is
@@ -36,7 +37,7 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict[tuple
     """One line per problem: SOURCE[:LINE]: dotted.path: reason."""
     msgs = []
     for err in exc.errors():
-        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in ("flat", "uneven")))
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in ("flat", "plane", "uneven")))
         if err["type"] == "strict_scalar":  # a bool for a number or the reverse (schema.Strict): name the field
             loc += tuple(int(p) if p.isdigit() else p for p in err["ctx"]["field"].split("."))
             err = {**err, "msg": err["ctx"]["reason"]}
@@ -168,7 +169,7 @@ def expand(
             set_dotted(data, axis, value)
             point[axis] = value
         try:
-            cfg = RunConfig.model_validate(data)
+            cfg = with_drawn_conditions(RunConfig.model_validate(data))  # the seed's randomized conditions
         except ValidationError as exc:
             # Name the sweep axis (and its line) rather than the synthetic grid point.
             text = format_validation_error(exc, source)

@@ -201,7 +201,21 @@ class ControllerConfig(Strict):
 
 
 class FlatTerrain(Strict):
+    """Flat ground as a heightfield of zero amplitude on the uneven terrain's default grid, so flat and
+    uneven ground share one contact model (MuJoCo's hfield collider; see assumption A-contact)."""
+
     kind: Literal["flat"] = "flat"
+    size_x: PosFloat = Field(50.0, le=500.0, description="extent along x [m] (as UnevenTerrain)")
+    size_y: PosFloat = Field(50.0, le=500.0, description="extent along y [m]")
+    x_dim: int = Field(50, ge=2, le=2000, description="grid points along x")
+    y_dim: int = Field(50, ge=2, le=2000, description="grid points along y")
+
+
+class PlaneTerrain(Strict):
+    """MuJoCo's infinite plane: a different contact model from the heightfield (fewer contact points
+    per cylinder foot); for the ablation that shows what the plane changes."""
+
+    kind: Literal["plane"] = "plane"
 
 
 class UnevenTerrain(Strict):
@@ -218,7 +232,7 @@ class UnevenTerrain(Strict):
     flat_start: float = Field(1.5, ge=0, description="half-size of a flat pad around the start [m]")
 
 
-TerrainConfig = Annotated[Union[FlatTerrain, UnevenTerrain], Field(discriminator="kind")]
+TerrainConfig = Annotated[Union[FlatTerrain, PlaneTerrain, UnevenTerrain], Field(discriminator="kind")]
 
 
 class InitConfig(Strict):
@@ -238,6 +252,80 @@ class FallConfig(Strict):
     min_height: float = Field(0.25, gt=0, description="trunk height above the ground below it [m]")
 
 
+class Dist(Strict):
+    """A scalar distribution: uniform on [low, high], or normal(mean, std) clipped to [low, high]."""
+
+    dist: Literal["uniform", "normal"] = "uniform"
+    low: float
+    high: float
+    mean: float | None = None
+    std: float | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Dist":
+        if self.low > self.high:
+            raise ValueError(f"low {self.low} is above high {self.high}")
+        if self.dist == "normal" and (self.mean is None or self.std is None):
+            raise ValueError("a normal distribution needs mean and std")
+        if self.dist == "uniform" and (self.mean is not None or self.std is not None):
+            raise ValueError("a uniform distribution takes low and high only")
+        return self
+
+
+class PushSpec(Strict):
+    """Random pushes on the trunk: an impulse of random size and direction at a random time."""
+
+    impulse_ns: Dist = Field(description="impulse magnitude [N s]")
+    direction: Literal["sagittal", "lateral", "any"] = Field(
+        "any", description="sagittal: +-x, lateral: +-y (sign drawn), any: a uniform heading"
+    )
+    time_s: Dist = Field(Dist(low=5.0, high=6.0), description="push start [s]; one gait cycle = a random gait phase")
+    duration_s: PosFloat = Field(0.1, le=1.0, description="the impulse is a constant force over this time [s]")
+
+
+class Randomize(Strict):
+    """What a seed draws (repro.config.randomize): each entry a distribution, absent = nominal.
+
+    Scales multiply the nominal value. Drawn per run at experiment expansion from the run seed alone,
+    so every controller sees the same conditions for a seed (common random numbers)."""
+
+    friction_scale: Dist | None = None
+    trunk_mass_scale: Dist | None = None
+    com_offset_m: Dist | None = Field(None, description="trunk centre of mass shift, x and y drawn apart [m]")
+    link_mass_scale: Dist | None = Field(None, description="per thigh and shin")
+    motor_strength_scale: Dist | None = Field(None, description="per motor (its gear)")
+    imu_angle_deg: Dist | None = Field(None, description="IMU attitude noise std [deg] (Python step)")
+    gyro_rad_s: Dist | None = Field(None, description="gyro noise std [rad/s] (Python step)")
+    encoder_rad: Dist | None = Field(None, description="encoder noise std [rad] (Python step)")
+    latency_s: Dist | None = Field(None, description="control latency, rounded to physics steps [s]")
+    init_tilt_deg: Dist | None = Field(None, description="initial roll, pitch, yaw, drawn apart [deg]")
+    init_velocity_mps: Dist | None = Field(None, description="initial trunk velocity, x and y drawn apart [m/s]")
+    push: PushSpec | None = None
+
+
+class Push(Strict):
+    time_s: float = Field(ge=0)
+    impulse_x_ns: float
+    impulse_y_ns: float
+    duration_s: PosFloat
+
+
+class Conditions(Strict):
+    """The drawn values of one run (defaults: nominal, nothing changed), recorded in its config.yaml."""
+
+    friction_scale: PosFloat = 1.0
+    trunk_mass_scale: PosFloat = 1.0
+    com_offset_m: tuple[float, float] = (0.0, 0.0)
+    link_mass_scale: tuple[PosFloat, ...] = Field((1.0,) * 8, min_length=8, max_length=8)
+    motor_strength_scale: tuple[PosFloat, ...] = Field((1.0,) * 8, min_length=8, max_length=8)
+    latency_s: float = Field(0.0, ge=0)
+    init_tilt_deg: tuple[float, float, float] | None = Field(
+        None, description="null: drawn from the run seed with init.perturbation_deg (the nominal runs)"
+    )
+    init_velocity_mps: tuple[float, float] = (0.0, 0.0)
+    pushes: tuple[Push, ...] = ()
+
+
 class RunConfig(Strict):
     """Everything one episode depends on. Its hash (with the code version) is the run_id."""
 
@@ -250,6 +338,10 @@ class RunConfig(Strict):
     init: InitConfig = InitConfig()
     noise: NoiseConfig = NoiseConfig()
     fall: FallConfig = FallConfig()
+    randomize: Randomize | None = Field(
+        None, description="distributions a seed draws from ('nominal': the registered dispersion; null/'none': none)"
+    )
+    conditions: Conditions = Field(Conditions(), description="the drawn values (filled at experiment expansion)")
     duration: PosFloat = Field(20.0, le=3600.0, description="simulated seconds")
     seed: int = Field(0, ge=0, lt=2**31)
     stats_start: float = Field(
@@ -265,8 +357,25 @@ class RunConfig(Strict):
             return load_terrain_file(value)
         return value
 
+    @field_validator("randomize", mode="before")
+    @classmethod
+    def _randomize_preset(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            from repro.config.randomize import PRESETS
+
+            if value not in PRESETS:
+                raise ValueError(f"unknown preset '{value}' (known: {', '.join(PRESETS)}, or a mapping)")
+            return PRESETS[value]
+        return value
+
     @model_validator(mode="after")
     def _consistent(self) -> "RunConfig":
+        for push in self.conditions.pushes:
+            if push.time_s + push.duration_s > self.duration:
+                raise ValueError(f"conditions.pushes: a push at {push.time_s} s for {push.duration_s} s ends after "
+                                 f"the run ({self.duration} s)")
+        if self.conditions.latency_s > 1.0 / self.physics.control_hz + 1e-12:
+            raise ValueError(f"conditions.latency_s {self.conditions.latency_s} is longer than a control period")
         if self.stats_start >= self.duration:
             raise ValueError(f"stats_start {self.stats_start} must be before duration {self.duration}")
         return self

@@ -1,4 +1,5 @@
-"""Ground models: a flat plane, or a faithful port of Webots' ``UnevenTerrain`` PROTO.
+"""Ground models: flat (a zero-amplitude heightfield), a MuJoCo plane, or a faithful port of Webots'
+``UnevenTerrain`` PROTO. Flat and uneven ground share one contact model, the hfield collider.
 
 Ported from cyberbotics/webots:
 
@@ -42,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from dm_control import mjcf
 
-from repro.config.schema import FlatTerrain, UnevenTerrain
+from repro.config.schema import FlatTerrain, PlaneTerrain, UnevenTerrain
 
 # Width of the smooth ramp between the flat start pad and the raw noise [m].
 FLAT_PAD_BLEND = 0.5
@@ -307,20 +308,23 @@ def _add_ground_plane(root: mjcf.RootElement, z: float, friction: float) -> None
 
 
 def add_terrain(
-    root: mjcf.RootElement, cfg: FlatTerrain | UnevenTerrain, seed: int, friction: float
+    root: mjcf.RootElement, cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int, friction: float
 ) -> TerrainSurface:
     """Add the ground to ``root.worldbody`` and return its surface description.
 
-    flat: one infinite plane ``ground`` at z = 0.
+    plane: one infinite plane ``ground`` at z = 0.
     uneven: an hfield geom ``terrain`` holding absolute heights (size z = hmax - hmin, geom at
     z = hmin, no post-compile step), plus the plane ``ground`` at z = hmin so that a robot leaving
     the patch lands on ground instead of falling forever.
+    flat: the same hfield and plane with every height 0 (one contact model for flat and uneven).
     """
-    if isinstance(cfg, FlatTerrain):
+    if isinstance(cfg, PlaneTerrain):
         _add_ground_plane(root, 0.0, friction)
-        return TerrainSurface("flat", None, math.inf, math.inf, 0.0, 0.0)
-
-    heights = webots_uneven_heights(cfg, seed)
+        return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
+    if isinstance(cfg, FlatTerrain):
+        heights = np.zeros((cfg.y_dim, cfg.x_dim))
+    else:
+        heights = webots_uneven_heights(cfg, seed)
     hmin = float(heights.min())
     hmax = float(heights.max())
     span = hmax - hmin
@@ -349,4 +353,4 @@ def add_terrain(
     frozen = np.array(heights, dtype=float)
     frozen.setflags(write=False)
     start = float(_triangulated(frozen, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
-    return TerrainSurface("uneven", frozen, float(cfg.size_x), float(cfg.size_y), hmin, start)
+    return TerrainSurface(cfg.kind, frozen, float(cfg.size_x), float(cfg.size_y), hmin, start)

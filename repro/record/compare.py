@@ -52,7 +52,7 @@ class Run:
 
 
 def terrain_label(cfg: RunConfig) -> str:
-    return cfg.terrain.kind if cfg.terrain.kind == "flat" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
+    return cfg.terrain.kind if cfg.terrain.kind != "uneven" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
 
 
 def _leaves(d: Any, prefix: str = "") -> Iterator[tuple[str, str]]:

@@ -107,7 +107,7 @@ Part = Static | Temporal | RecordingName | Property
 def recording_name(cfg: RunConfig, experiment: str) -> str:
     """What tells runs apart first (controller, terrain, seed), the experiment last: the viewer's list
     of sources cuts long names."""
-    terrain = cfg.terrain.kind if cfg.terrain.kind == "flat" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
+    terrain = cfg.terrain.kind if cfg.terrain.kind != "uneven" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
     return f"{cfg.controller.name} · {terrain} · seed {cfg.seed} · {experiment}"
 
 

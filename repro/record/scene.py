@@ -76,7 +76,7 @@ def terrain_parts(terrain: TerrainSurface, ts: Frame, prefix: str = "") -> Itera
     """Static ground: a checkered plane around the path; the uneven patch as a height mesh coloured by
     the heights around the path, with contour lines there and a grid on its surface."""
     lo, hi = ground_bounds(ts)
-    if terrain.heights is None:
+    if terrain.heights is None or not np.ptp(terrain.heights) > 0:  # a plane, or flat ground's zero hfield
         yield Static(f"{prefix}{TERRAIN}/ground", (_checker_mesh(lo, hi, terrain.plane_height),))
         return
     mesh, contours, grid = _uneven_ground(terrain, lo, hi)

@@ -22,6 +22,7 @@ from repro.control.controllers import make_controller
 from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.scene import build_scene
 from repro.model.terrain import TerrainSurface
+from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.contacts import ContactLog, contact_table, physics_rate_sensordata
 from repro.sim.physics import QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
@@ -43,21 +44,28 @@ class EpisodeResult:
 
 
 def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
+    """The compiled scene with the run's drawn conditions written into the model."""
     scene = build_scene(cfg)
-    return QuadrupedPhysics.from_mjcf_model(scene.mjcf_model), scene.terrain
+    physics = QuadrupedPhysics.from_mjcf_model(scene.mjcf_model)
+    apply_to_model(physics.model.ptr, physics.data.ptr, cfg.conditions)
+    return physics, scene.terrain
 
 
 def initial_state(physics: QuadrupedPhysics, cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:
-    """Balance pose over the start pad, with a small random trunk tilt drawn from the run seed."""
+    """Balance pose over the start pad, with a small random trunk tilt drawn from the run seed (or the
+    drawn conditions' tilt and velocity)."""
     d = physics.data
     z0 = terrain.start_height + cfg.robot.hip_height + foot_clearance(cfg.robot) + cfg.init.height_offset
     d.qpos[0:3] = [0.0, 0.0, z0]
     angles = np.radians(cfg.init.perturbation_deg) * rng.standard_normal(3)
+    if cfg.conditions.init_tilt_deg is not None:
+        angles = np.radians(cfg.conditions.init_tilt_deg)
     quat = np.zeros(4)
     mujoco.mju_euler2Quat(quat, angles, "XYZ")
     d.qpos[3:7] = quat
     physics.set_joint_angles(nominal_joint_angles(cfg.robot))
     d.qvel[:] = 0.0
+    d.qvel[0:2] = cfg.conditions.init_velocity_mps
     mujoco.mj_forward(physics.model.ptr, d.ptr)
 
 
@@ -73,7 +81,12 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     n_steps = int(round(cfg.duration / dt_ctrl))
     log = StepLog(n_steps, m.nq, m.nv, m.nsensordata)
     clog = ContactLog(n_steps, substeps, m.nsensordata)
-    inner, inner_rows, sensordata = range(clog.inner), clog.buffer, d.sensordata
+    inner_rows, sensordata = clog.buffer, d.sensordata
+    # A latency of L physics steps: the period's first L steps still run on the previous command.
+    late = latency_steps(cfg)
+    switch, inner = (late if late else -1), clog.inner  # switch: the substep at which the new command acts
+    ctrl, previous, command = d.ctrl, np.zeros(m.nu), np.zeros(m.nu)
+    pushes, trunk_force = push_forces(cfg, n_steps), d.xfrc_applied[physics.ids.trunk_body, 0:3]
     step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, backend)
     diverged = step.diverged
 
@@ -82,6 +95,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     perf_counter, mj_step = time.perf_counter, mujoco.mj_step
     loop0 = perf_counter()
     for k in range(n_steps):
+        if late:
+            previous[:] = ctrl
         fell = step(k)  # observe, control, set ctrl, record row k, fall test
         log.n = k + 1
         if fell:
@@ -89,12 +104,21 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
             status, fall_time = "fell", t
             reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
             break
+        if pushes is not None:
+            trunk_force[:] = pushes[k]
+        if late:
+            command[:] = ctrl
+            ctrl[:] = previous
         t0 = perf_counter()
-        for s in inner:  # all but the period's last physics step: their sensors for contacts.parquet
+        for s in range(substeps):
+            if s == switch:
+                ctrl[:] = command
             mj_step(m, d)
-            inner_rows[k, s] = sensordata
-        mj_step(m, d)
+            if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
+                inner_rows[k, s] = sensordata
         physics_time += perf_counter() - t0
+        if late:
+            ctrl[:] = command  # a latency of a whole period: the command acts from the next one
         clog.periods = k + 1
         if diverged():
             status = "diverged"

@@ -17,6 +17,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
 import pandas as pd
 
 from repro.config.experiment import PlannedRun
@@ -50,7 +51,20 @@ def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any])
     summary["physics_wall_time_s"] = result.physics_time_s
     summary["real_time_factor"] = sim_time / result.wall_time_s if result.wall_time_s > 0 else None
     summary["axes"] = axes
+    summary["conditions"] = condition_summary(cfg)
     return summary
+
+
+def condition_summary(cfg: RunConfig) -> dict[str, Any]:
+    """The drawn conditions as scalars for the summary table (`cond_*` columns); all in config.yaml."""
+    c = cfg.conditions
+    impulse = [sum(p.impulse_x_ns for p in c.pushes), sum(p.impulse_y_ns for p in c.pushes)]
+    return {
+        "friction_scale": c.friction_scale, "trunk_mass_scale": c.trunk_mass_scale,
+        "com_offset_x_m": c.com_offset_m[0], "com_offset_y_m": c.com_offset_m[1], "latency_s": c.latency_s,
+        "push_impulse_ns": float(np.hypot(*impulse)), "push_time_s": c.pushes[0].time_s if c.pushes else None,
+        "randomized": cfg.randomize is not None,
+    }  # fmt: skip
 
 
 def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict[str, Any], record: bool) -> dict:
@@ -180,7 +194,9 @@ def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per run, flattened for analysis, in a stable order (independent of completion order)."""
     rows = []
     for s in summaries:
-        row = {k: v for k, v in s.items() if k not in ("terrain", "axes", "traceback")}
+        row = {k: v for k, v in s.items() if k not in ("terrain", "axes", "traceback", "conditions")}
+        for k, v in (s.get("conditions") or {}).items():
+            row[f"cond_{k}"] = v
         for k, v in (s.get("terrain") or {}).items():
             row[f"terrain_{k}"] = v
         for k, v in (s.get("axes") or {}).items():

@@ -37,6 +37,9 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "gain-sensitivity": ("gain-sensitivity", ("gain-sensitivity", *(f"gain-sensitivity-{g}" for g in GAINS))),
     "robustness-map": ("robustness-map", ("robustness-map",)),
     "pace-gait": ("pace-gait", ("pace-gait",)),
+    "push-recovery": ("push-recovery", ("push-recovery",)),
+    "contact-model": ("contact-model", ("contact-model",)),
+    "latency": ("latency", ("latency",)),
 }
 EXPERIMENTS: dict[str, str] = {exp: f"the {sec} section" for sec, (_, exps) in SECTIONS.items() for exp in exps}
 TERRAINS = (("flat", "flat"), ("uneven", "uneven 0.20 m"))

@@ -1,0 +1,99 @@
+"""Randomized conditions: what a run's seed draws from its `randomize:` distributions.
+
+Each entry draws from its own generator, seeded with (run seed, the entry's fixed stream number), so
+the draws depend on the seed and the distribution only: every controller, gain and terrain height
+of a sweep sees the same conditions for a seed (common random numbers: comparisons are paired), and
+changing one entry's distribution leaves the others' draws as they were. The drawn values go into
+the run's `conditions` (and `noise`), so `config.yaml` records them and the run id hashes them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from repro.config.schema import Conditions, Dist, Push, Randomize, RunConfig
+
+# One stream per entry; a new entry takes a new number (never reuse one: old draws would change).
+STREAMS = {
+    "friction_scale": 1, "trunk_mass_scale": 2, "com_offset_m": 3, "link_mass_scale": 4,
+    "motor_strength_scale": 5, "imu_angle_deg": 6, "gyro_rad_s": 7, "encoder_rad": 8, "latency_s": 9,
+    "init_tilt_deg": 10, "init_velocity_mps": 11, "push_time": 12, "push_impulse": 13, "push_direction": 14,
+}  # fmt: skip
+
+# The registered nominal dispersion (reasons: repro.assumptions, A-dispersion). No sensor noise and no
+# pushes: the paper mentions neither, and noise runs on the 2.5x slower Python control step.
+NOMINAL: dict[str, Any] = {
+    "friction_scale": {"dist": "uniform", "low": 0.8, "high": 1.2},
+    "trunk_mass_scale": {"dist": "normal", "mean": 1.0, "std": 0.05, "low": 0.9, "high": 1.1},
+    "com_offset_m": {"dist": "uniform", "low": -0.02, "high": 0.02},
+    "link_mass_scale": {"dist": "normal", "mean": 1.0, "std": 0.05, "low": 0.9, "high": 1.1},
+    "motor_strength_scale": {"dist": "uniform", "low": 0.9, "high": 1.1},
+    "latency_s": {"dist": "uniform", "low": 0.0, "high": 0.0025},  # 0 or 1 physics step: see A-dispersion
+    "init_tilt_deg": {"dist": "normal", "mean": 0.0, "std": 0.5, "low": -2.0, "high": 2.0},
+    "init_velocity_mps": {"dist": "normal", "mean": 0.0, "std": 0.05, "low": -0.15, "high": 0.15},
+}
+PRESETS: dict[str, dict[str, Any] | None] = {"nominal": NOMINAL, "none": None}
+
+
+def _rng(seed: int, entry: str) -> np.random.Generator:
+    return np.random.default_rng([seed, STREAMS[entry]])
+
+
+def draw(d: Dist, rng: np.random.Generator, n: int | None = None) -> float | tuple[float, ...]:
+    """n values (or one) from the distribution: uniform, or normal clipped to [low, high]."""
+    size = 1 if n is None else n
+    if d.dist == "uniform":
+        x = rng.uniform(d.low, d.high, size)
+    else:
+        x = np.clip(rng.normal(d.mean, d.std, size), d.low, d.high)
+    values = tuple(float(v) for v in x)
+    return values[0] if n is None else values
+
+
+def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
+    """The run config's changes (as a dict for model_validate): `conditions` and, if drawn, `noise`."""
+    seed = cfg.seed
+    c: dict[str, Any] = {}
+    noise: dict[str, float] = {}
+    for entry, n in (("friction_scale", None), ("trunk_mass_scale", None), ("com_offset_m", 2),
+                     ("link_mass_scale", 8), ("motor_strength_scale", 8), ("init_tilt_deg", 3),
+                     ("init_velocity_mps", 2)):  # fmt: skip
+        d = getattr(spec, entry)
+        if d is not None:
+            c[entry] = draw(d, _rng(seed, entry), n)
+    if spec.latency_s is not None:
+        dt = cfg.physics.timestep  # whole physics steps: what the loop can apply
+        c["latency_s"] = round(draw(spec.latency_s, _rng(seed, "latency_s")) / dt) * dt
+    for entry in ("imu_angle_deg", "gyro_rad_s", "encoder_rad"):
+        d = getattr(spec, entry)
+        if d is not None:
+            noise[entry] = max(0.0, draw(d, _rng(seed, entry)))
+    if spec.push is not None:
+        p = spec.push
+        t = draw(p.time_s, _rng(seed, "push_time"))
+        size = draw(p.impulse_ns, _rng(seed, "push_impulse"))
+        u = float(_rng(seed, "push_direction").uniform())  # one draw, read per direction mode
+        if p.direction == "any":
+            angle = 2 * math.pi * u
+        else:
+            angle = (0.0 if p.direction == "sagittal" else 0.5 * math.pi) + (math.pi if u < 0.5 else 0.0)
+        period = cfg.physics.substeps * cfg.physics.timestep  # pushes act on whole control periods
+        push = Push(time_s=round(t / period) * period,
+                    impulse_x_ns=size * math.cos(angle), impulse_y_ns=size * math.sin(angle),
+                    duration_s=p.duration_s)  # fmt: skip
+        c["pushes"] = [push.model_dump()]
+    out: dict[str, Any] = {"conditions": Conditions.model_validate(c).model_dump(mode="json")}
+    if noise:
+        out["noise"] = cfg.noise.model_dump() | noise
+    return out
+
+
+def with_drawn_conditions(cfg: RunConfig) -> RunConfig:
+    """The run config with its `randomize:` draws filled in (unchanged without `randomize:`)."""
+    if cfg.randomize is None:
+        return cfg
+    data = cfg.model_dump(mode="json") | draw_conditions(cfg.randomize, cfg)
+    return RunConfig.model_validate(data)

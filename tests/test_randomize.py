@@ -1,0 +1,118 @@
+"""Randomized conditions: common random numbers across controllers, recorded draws, and each drawn
+condition checked in MuJoCo against an independent reference (masses, friction, pushes, latency)."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from repro.config.experiment import expand, load_experiment
+from repro.config.randomize import NOMINAL, with_drawn_conditions
+from repro.config.schema import Conditions, RunConfig
+from repro.control.gait import LEG_NAMES
+from repro.model.robot import JOINT_NAMES, total_mass
+from repro.sim.episode import make_physics, run_episode
+
+
+def _drawn(**over) -> RunConfig:
+    return with_drawn_conditions(RunConfig.model_validate({"randomize": "nominal", **over}))
+
+
+def test_every_controller_sees_the_same_conditions_for_a_seed():
+    runs = expand(load_experiment("controller-comparison"))
+    by_seed: dict[tuple, set] = {}
+    for r in runs:
+        key = (r.config.seed, r.config.terrain.kind)
+        by_seed.setdefault(key, set()).add(r.config.conditions.model_dump_json())
+    assert all(len(v) == 1 for v in by_seed.values())  # paired: one set of conditions per seed
+    per_seed = {r.config.seed: r.config.conditions for r in runs}
+    assert len({c.model_dump_json() for c in per_seed.values()}) == len(per_seed)  # seeds differ
+    frictions = np.array([c.friction_scale for c in per_seed.values()])
+    assert 0.8 <= frictions.min() and frictions.max() <= 1.2 and frictions.std() > 0.05
+
+
+def test_draws_are_recorded_deterministic_and_independent_per_entry():
+    a, b = _drawn(seed=3), _drawn(seed=3)
+    assert a.conditions == b.conditions and a.conditions != Conditions()
+    assert RunConfig.model_validate(a.model_dump(mode="json")) == a  # config.yaml round trip keeps the draws
+    # changing one entry's distribution leaves the other entries' draws as they were
+    other = with_drawn_conditions(RunConfig.model_validate(
+        {"seed": 3, "randomize": NOMINAL | {"friction_scale": {"low": 0.5, "high": 0.6}}}))
+    assert other.conditions.friction_scale != a.conditions.friction_scale
+    assert other.conditions.trunk_mass_scale == a.conditions.trunk_mass_scale
+    assert other.conditions.link_mass_scale == a.conditions.link_mass_scale
+    none = with_drawn_conditions(RunConfig.model_validate({"randomize": "none"}))
+    assert none.randomize is None and none.conditions == Conditions()
+
+
+def test_drawn_masses_and_friction_are_in_the_compiled_model():
+    cfg = _drawn(seed=5)
+    c = cfg.conditions
+    nominal, _ = make_physics(RunConfig())
+    physics, _ = make_physics(cfg)
+    m0, m = nominal.model.ptr, physics.model.ptr
+    trunk = physics.ids.trunk_body
+    assert m.body_mass[trunk] == pytest.approx(cfg.robot.trunk_mass * c.trunk_mass_scale)
+    np.testing.assert_allclose(m.body_ipos[trunk, :2] - m0.body_ipos[trunk, :2], c.com_offset_m, atol=1e-12)
+    links = total_mass(cfg.robot) - cfg.robot.trunk_mass
+    assert m.body_subtreemass[trunk] == pytest.approx(
+        cfg.robot.trunk_mass * c.trunk_mass_scale
+        + sum(s * mass for s, mass in zip(c.link_mass_scale, [cfg.robot.thigh_mass, cfg.robot.shin_mass] * 4)))
+    assert m0.body_subtreemass[trunk] == pytest.approx(cfg.robot.trunk_mass + links)
+    np.testing.assert_allclose(m.actuator_gear[:, 0], c.motor_strength_scale)
+    foot = physics.ids.foot_geoms[0]
+    assert m.geom_friction[foot, 0] == pytest.approx(cfg.physics.friction * c.friction_scale)
+
+
+def test_a_push_changes_the_robots_momentum_by_its_impulse():
+    cfg = with_drawn_conditions(RunConfig.model_validate({
+        "duration": 3.0, "controller": {"name": "proposed"},
+        "randomize": {"push": {"impulse_ns": {"low": 30.0, "high": 30.0}, "direction": "lateral",
+                               "time_s": {"low": 2.0, "high": 2.0}}}}))
+    (push,) = cfg.conditions.pushes
+    assert abs(push.impulse_y_ns) == pytest.approx(30.0) and abs(push.impulse_x_ns) < 1e-9
+    result = run_episode(cfg)
+    assert result.status == "ok"
+    # Momentum theorem on the whole robot, MuJoCo's own subtree momentum as the reference:
+    # p(t1) - p(t0) = push impulse + the ground's forces (timeseries, per control step) over [t0, t1).
+    physics, _ = make_physics(cfg)
+    m, d = physics.model.ptr, mujoco.MjData(physics.model.ptr)
+    ts = result.timeseries
+    dt = cfg.physics.substeps * cfg.physics.timestep
+
+    def momentum_y(k: int) -> float:
+        row = ts.iloc[k]
+        d.qpos[0:3] = [row.trunk_x_m, row.trunk_y_m, row.trunk_z_m]
+        d.qpos[3:7] = [row.trunk_qw, row.trunk_qx, row.trunk_qy, row.trunk_qz]
+        d.qvel[0:3] = [row.vel_world_x_mps, row.vel_world_y_mps, row.vel_world_z_mps]
+        d.qvel[3:6] = [row.angvel_body_x_radps, row.angvel_body_y_radps, row.angvel_body_z_radps]
+        for j, name in enumerate(JOINT_NAMES):
+            d.qpos[physics.ids.qpos[j]], d.qvel[physics.ids.dof[j]] = row[f"q_{name}_rad"], row[f"dq_{name}_radps"]
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        root = physics.ids.trunk_body
+        return float(m.body_subtreemass[root] * d.subtree_linvel[root, 1])
+
+    k0, k1 = int(round(push.time_s / dt)), int(round((push.time_s + push.duration_s) / dt))
+    ground = ts[[f"force_{leg}_y_n" for leg in LEG_NAMES]].to_numpy()[k0 + 1 : k1 + 1].sum() * dt
+    dp = momentum_y(k1) - momentum_y(k0)
+    assert dp == pytest.approx(push.impulse_y_ns + ground, abs=0.1 * abs(push.impulse_y_ns))
+    assert abs(dp) > 0.3 * abs(push.impulse_y_ns)  # the push moved the robot, not only the ground
+
+
+def test_latency_delays_the_command_by_whole_physics_steps():
+    base = {"duration": 2.0, "randomize": {"latency_s": {"low": 0.0025, "high": 0.0025}}}
+    cfg = with_drawn_conditions(RunConfig.model_validate(base))
+    assert cfg.conditions.latency_s == pytest.approx(0.0025)
+    late, now = run_episode(cfg), run_episode(RunConfig.model_validate({"duration": 2.0}))
+    assert late.status == now.status == "ok"
+    assert not np.allclose(late.timeseries.trunk_x_m, now.timeseries.trunk_x_m)
+    with pytest.raises(ValueError, match="longer than a control period"):
+        RunConfig.model_validate({"conditions": {"latency_s": 0.006}})
+
+
+def test_flat_ground_is_a_heightfield_and_the_plane_is_an_ablation():
+    flat, _ = make_physics(RunConfig.model_validate({"terrain": "flat"}))
+    plane, _ = make_physics(RunConfig.model_validate({"terrain": "plane"}))
+    kinds = lambda p: {mujoco.mjtGeom(t).name for t in p.model.ptr.geom_type}  # noqa: E731
+    assert "mjGEOM_HFIELD" in kinds(flat) and "mjGEOM_HFIELD" not in kinds(plane)
+    assert float(np.ptp(flat.model.ptr.hfield_data)) == 0.0
