@@ -192,6 +192,29 @@ def _register() -> list[Assumption]:
             f"{d.fall.min_height} m above the ground",
             "'loses balance', not defined", "A tilt from which this robot does not recover in our runs.",
         ),
+        Assumption(
+            "A-contact", "contact model of flat ground",
+            "a heightfield of zero amplitude on the uneven terrain's grid (terrain `flat`); MuJoCo's plane is "
+            "terrain `plane`, used only by the contact-model ablation",
+            "Webots (ODE) for both; flat and uneven ground differ only in shape there",
+            "MuJoCo's plane and heightfield colliders give a cylinder foot different contacts (about 2 vs 3 points "
+            "per stance foot, see the contact-model section); with the plane on flat ground only, a flat-vs-uneven "
+            "comparison measured the contact model as much as the terrain.",
+        ),
+        Assumption(
+            "A-dispersion", "randomized conditions of a seed (`randomize: nominal`)",
+            "friction x U(0.8, 1.2); trunk mass and each link's mass x N(1, 0.05) clipped to 0.9-1.1; trunk centre "
+            "of mass shifted U(-2, 2) cm in x and y; each motor's strength x U(0.9, 1.1); control latency 0 or 1 "
+            "physics step (U(0, 2.5 ms) rounded); initial roll/pitch/yaw N(0, 0.5 deg) clipped to 2 deg; initial "
+            "velocity N(0, 0.05 m/s) in x and y; no sensor noise; no pushes (push-recovery only)",
+            "one deterministic run per condition; the paper reports no spread",
+            "Seeds must sample variation for intervals over seeds to mean anything: with only a 0.5 deg start tilt "
+            "the trot settled into one limit cycle within a second. The ranges are ordinary model uncertainty of a "
+            "robot like Table 1's (friction of a rubber-like foot, payload and mass estimates, motor constants). "
+            "Latency stops at half a control period: a whole period (5 ms) made all three controllers fall "
+            "(measured, see the latency section). No sensor noise: the paper names none, and noise runs on the "
+            "2.5x slower Python step. Every controller draws the same conditions for a seed (paired comparisons).",
+        ),
     ]
 
 
