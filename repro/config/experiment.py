@@ -16,7 +16,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from repro.config.files import EXPERIMENTS_DIR, ConfigError, parse_yaml, read_yaml_lines, resolve_named
+from repro.config.files import EXPERIMENTS_DIR, ConfigError, file_key, parse_yaml, read_yaml_lines, resolve_named
 from repro.config.schema import ExperimentConfig, RunConfig
 
 # Limits of one experiment (the shipped ones: paper 140 runs, sensitivity 756). The grid's size is
@@ -83,12 +83,35 @@ def check_grid(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | Non
             seen[key] = v
 
 
+# Experiments loaded and fully validated (with their include trees) by this process: resolved path ->
+# ((max_runs, experiments folder), the (path, file_key) of every file of the tree, the experiment). `repro list` and a run load
+# each file several times; an entry is used only while none of its files has changed.
+_loaded: dict[Path, tuple[tuple, tuple, ExperimentConfig]] = {}
+
+
+def _tree_unchanged(files: tuple) -> bool:
+    try:
+        return all(file_key(p) == k for p, k in files)
+    except OSError:
+        return False
+
+
 def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[Path, ...] = ()) -> ExperimentConfig:
     path = resolve_named(name_or_path, EXPERIMENTS_DIR, "experiment")
     key = path.resolve()
     if key in _stack:
         chain = " -> ".join(p.name for p in (*_stack[_stack.index(key):], key))
         raise ConfigError(f"{path}: include cycle: {chain}")
+    cached = _loaded.get(key)
+    if cached is not None and cached[0] == (max_runs, EXPERIMENTS_DIR) and _tree_unchanged(cached[1]):
+        return cached[2]
+    exp, files = _load_experiment(path, key, max_runs, _stack)
+    _loaded[key] = ((max_runs, EXPERIMENTS_DIR), files, exp)
+    return exp
+
+
+def _load_experiment(path: Path, key: Path, max_runs: int, _stack: tuple[Path, ...]) -> tuple[ExperimentConfig, tuple]:
+    files = [(key, file_key(key))]
     data, lines = read_yaml_lines(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of experiment fields, got {type(data).__name__}")
@@ -105,6 +128,7 @@ def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[P
     for inc in exp.include:
         try:
             load_experiment(inc, max_runs, (*_stack, key))
+            files += _loaded[resolve_named(inc, EXPERIMENTS_DIR, "experiment").resolve()][1]
         except ConfigError as exc:
             first = str(exc).splitlines()[0]
             if "include cycle:" in first:  # named once, by the file that closes the cycle
@@ -112,7 +136,7 @@ def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[P
             line = lines.get(("include",))
             where = f"{path}:{line}" if line else str(path)
             raise ConfigError(f"{where}: include: {first}") from None
-    return exp
+    return exp, tuple(files)
 
 
 def _check_registered_name(exp: ExperimentConfig, path: Path, lines: dict[tuple, int]) -> None:

@@ -7,6 +7,7 @@ file is refused in milliseconds instead of exhausting memory).
 
 from __future__ import annotations
 
+import copy
 import re
 from pathlib import Path
 from typing import Any
@@ -191,7 +192,19 @@ def load_terrain_file(name: str) -> dict[str, Any]:
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in TERRAINS_DIR.glob("*.yaml"))) or "none"
         raise ValueError(f"unknown terrain '{name}': no terrains/{name}.yaml (known: {known})")
-    data = read_yaml(path)
-    if not isinstance(data, dict):
-        raise ValueError(f"terrains/{name}.yaml must be a mapping")
-    return data
+    key = file_key(path)
+    if _terrains.get(path, (None,))[0] != key:  # every sweep point validates its terrain: read each file once
+        data = read_yaml(path)
+        if not isinstance(data, dict):
+            raise ValueError(f"terrains/{name}.yaml must be a mapping")
+        _terrains[path] = (key, data)
+    return copy.deepcopy(_terrains[path][1])
+
+
+_terrains: dict[Path, tuple[tuple, dict[str, Any]]] = {}
+
+
+def file_key(path: Path) -> tuple:
+    """What identifies a file's version for a cache: (size, mtime_ns, inode)."""
+    st = path.stat()
+    return (st.st_size, st.st_mtime_ns, st.st_ino)
