@@ -50,7 +50,7 @@ GROUND_MARGIN_M = 3.0  # ground drawn this far around the trunk's path
 _LEG_COLORS = np.array([LEG_RGB[leg] for leg in LEG_NAMES], dtype=np.uint8)
 _PALE = (0.5 * _LEG_COLORS + 127).astype(np.uint8)  # planned feet and swings
 # The follow camera: this far from the trunk (smoothed over FOLLOW_SMOOTHING_S), looking at it.
-FOLLOW_OFFSET_M = (-1.3, -2.3, 0.9)
+FOLLOW_OFFSET_M = (-1.5, -2.6, 1.0)
 FOLLOW_SMOOTHING_S = 1.0
 # Height colours of the uneven ground, low to high (the range of its heights).
 _RAMP = np.array([[55, 85, 70], [120, 130, 85], [185, 160, 110], [240, 225, 190]], dtype=float)
@@ -129,29 +129,34 @@ def _checker_mesh(lo: tuple[float, float], hi: tuple[float, float], z: float) ->
                      vertex_normals=np.tile([0.0, 0.0, 1.0], (len(verts), 1)))  # fmt: skip
 
 
+def contour_lines(terrain: TerrainSurface, lo: tuple[float, float], hi: tuple[float, float]) -> tuple[float, list[np.ndarray]]:
+    """The ground's contour lines between the corners lo and hi, `contour_step` apart: (step, [(k, 3) points
+    on the surface])."""
+    import contourpy  # matplotlib's contouring (a dependency of it)
+
+    xs, ys, z = _sampled(terrain, lo, hi)
+    step = contour_step(terrain, lo, hi)
+    levels = np.arange(np.ceil(float(z.min()) / step), np.floor(float(z.max()) / step) + 1) * step
+    gen = contourpy.contour_generator(xs, ys, z)
+    lines = [line for level in levels for line in gen.lines(level) if len(line) > 1]
+    return step, [np.c_[line, terrain.heights_at(line[:, 0], line[:, 1])] for line in lines]
+
+
 @functools.lru_cache(maxsize=8)
 def _uneven_ground(terrain: TerrainSurface, lo: tuple[float, float], hi: tuple[float, float]) -> tuple:
     """The hfield mesh, its contour lines and its surface grid around the path (built once per terrain and bounds).
 
     The relief of the paper's terrain is gentle where the robot walks (~1 cm over its path at 0.20 m):
     the colours span the heights around the path (dark green low, light sand high), the contour lines
-    `contour_step` apart, and the grid, GRID_M apart, lies on the surface (it moves under the robot)."""
-    import contourpy  # matplotlib's contouring (a dependency of it)
-
+    are `contour_step` apart, and the grid, GRID_M apart, lies on the surface (it moves under the robot)."""
     xs, ys, z = _sampled(terrain, lo, hi)
-    zlo, zhi = float(z.min()), float(z.max())
-    step = contour_step(terrain, lo, hi)
-    levels = np.arange(np.ceil(zlo / step), np.floor(zhi / step) + 1) * step
-    gen = contourpy.contour_generator(xs, ys, z)
-    lines = [line for level in levels for line in gen.lines(level) if len(line) > 1]
-    lift = 0.004  # above the surface, so the lines are not hidden in it
-    contours = rr.LineStrips3D([np.c_[line, terrain.heights_at(line[:, 0], line[:, 1]) + lift] for line in lines],
-                               colors=[(60, 45, 30)], radii=[rr.Radius.ui_points(1.5)])  # fmt: skip
-    fine_x, fine_y = xs, ys
-    strips = [np.c_[fine_x, np.full_like(fine_x, y), z[i] + lift] for i, y in enumerate(ys) if _on_grid(y)]
-    strips += [np.c_[np.full_like(fine_y, x), fine_y, z[:, j] + lift] for j, x in enumerate(xs) if _on_grid(x)]
+    lift = np.array([0.0, 0.0, 0.004])  # above the surface, so the lines are not hidden in it
+    contours = rr.LineStrips3D([line + lift for line in contour_lines(terrain, lo, hi)[1]], colors=[(60, 45, 30)],
+                               radii=[rr.Radius.ui_points(1.5)])  # fmt: skip
+    strips = [np.c_[xs, np.full_like(xs, y), z[i]] + lift for i, y in enumerate(ys) if _on_grid(y)]
+    strips += [np.c_[np.full_like(ys, x), ys, z[:, j]] + lift for j, x in enumerate(xs) if _on_grid(x)]
     grid = rr.LineStrips3D(strips, colors=[(235, 235, 225)], radii=[rr.Radius.ui_points(0.75)])
-    return _height_mesh(terrain, zlo, zhi), contours, grid
+    return _height_mesh(terrain, float(z.min()), float(z.max())), contours, grid
 
 
 def _on_grid(v: float) -> bool:
