@@ -275,12 +275,15 @@ def _set_state(physics, ts_row: pd.Series) -> None:
 
 
 def fig5_snapshots(data: RunsData, seed: int = 0, fraction: float = 0.8) -> FigureResult | None:
-    """The proposed controller on flat and uneven ground, a stored state rendered offscreen."""
+    """The proposed controller on flat and uneven ground, a stored state rendered offscreen.
+
+    The uneven ground is drawn so its shape reads: the plane's checker texture on the height field
+    (0.5 m tiles), its contour lines around the robot (as in the recordings), a low camera and a low light."""
     if not data.has("controller-comparison"):
         return None
     from repro.sim.episode import make_physics
 
-    images, notes = [], []
+    images, notes, steps = [], [], []
     for terrain in ("flat", "uneven"):
         r = _comparison_row(data, "proposed", terrain, seed)
         if r is None:
@@ -288,14 +291,15 @@ def fig5_snapshots(data: RunsData, seed: int = 0, fraction: float = 0.8) -> Figu
             continue
         ts = data.timeseries("controller-comparison", r.run_id)
         i = int(fraction * (len(ts) - 1))
-        physics, _ = make_physics(data.config("controller-comparison", r.run_id))
+        physics, surface = make_physics(data.config("controller-comparison", r.run_id))
         _set_state(physics, ts.iloc[i])
         try:
-            img = physics.render(height=480, width=720, camera_id="side")
+            img, step = _snapshot(physics, surface, ts.iloc[i])
         except Exception as exc:  # no EGL/OSMesa/GLFW: skip the figure, say so once
             return FigureResult("fig5_snapshots", "Fig. 5 — snapshots", None, "",  # type: ignore[arg-type]
                                 [f"Fig. 5 not rendered: no OpenGL context ({type(exc).__name__}: {exc})"])
         label = "flat terrain" if terrain == "flat" else f"uneven terrain ({float(r.terrain_height):.2f} m)"
+        steps += [step] if step else []
         images.append((img, f"{label}, t = {ts.t_s.iloc[i]:.2f} s"))
     if not images:
         return None
@@ -306,6 +310,50 @@ def fig5_snapshots(data: RunsData, seed: int = 0, fraction: float = 0.8) -> Figu
             ax.imshow(img)
             ax.set_title(f"({letter}) {title}")
             ax.set_axis_off()
+    contours = (f"; on uneven ground 0.5 m tiles follow the surface and dark lines are contours every "
+                f"{1000 * steps[0]:g} mm (its relief around the robot is ~1 cm)") if steps else ""
     caption = (f"Fig. 5: the proposed controller trotting (seed {seed}), stored state at {fraction:.0%} of the "
-               "run restored into MuJoCo and rendered offscreen (side camera tracking the robot).")
+               f"run restored into MuJoCo and rendered offscreen (low camera beside the robot{contours}).")
     return FigureResult("fig5_snapshots", "Fig. 5 — snapshots", fig, caption, notes)
+
+
+def _snapshot(physics, surface, ts_row: pd.Series) -> tuple[np.ndarray, float | None]:
+    """A 720x480 image from a low camera beside the trunk; on a height field, its texture and contour lines.
+    Returns the image and the contour step [m] (None on flat ground)."""
+    import mujoco
+    from dm_control.mujoco.engine import MovableCamera
+
+    from repro.record.scene import contour_lines
+
+    m = physics.model.ptr
+    lines: list[np.ndarray] = []
+    step = None
+    trunk = np.array([ts_row.trunk_x_m, ts_row.trunk_y_m, ts_row.trunk_z_m])
+    if surface.heights is not None:
+        tex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TEXTURE, "ground_tex")
+        mat = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MATERIAL, "terrain_mat")
+        if tex >= 0 and mat >= 0:  # the checker on the height field, 0.5 m tiles (set before the first render)
+            m.mat_texid[mat, mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex
+            m.mat_texrepeat[mat] = [surface.size_x / 1.0, surface.size_y / 1.0]
+            m.mat_rgba[mat] = [1.0, 0.93, 0.8, 1.0]
+        lo, hi = (trunk[0] - 3.0, trunk[1] - 3.0), (trunk[0] + 5.0, trunk[1] + 3.0)
+        step, lines = contour_lines(surface, lo, hi)
+    if m.nlight:  # a low light from the front left: slopes shade
+        m.light_dir[0] = np.array([0.5, 0.6, -0.45]) / np.linalg.norm([0.5, 0.6, -0.45])
+
+    def add_contours(_physics, scene: mujoco.MjvScene) -> None:
+        for line in lines:
+            for p0, p1 in zip(line[:-1] + [0, 0, 0.004], line[1:] + [0, 0, 0.004]):
+                if scene.ngeom >= scene.maxgeom:
+                    return
+                scene.ngeom += 1  # (scene.geoms lists the first ngeom)
+                g = scene.geoms[scene.ngeom - 1]
+                mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.zeros(9),
+                                    np.array([0.12, 0.08, 0.04, 1.0], np.float32))  # fmt: skip
+                mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.006, p0, p1)
+
+    n_segments = sum(len(line) - 1 for line in lines)
+    camera = MovableCamera(physics, height=480, width=720, max_geom=m.ngeom + n_segments + 100,
+                           scene_callback=add_contours)  # fmt: skip
+    camera.set_pose(trunk - [0.0, 0.0, 0.15], distance=3.0, azimuth=70.0, elevation=-14.0)
+    return camera.render(), step
