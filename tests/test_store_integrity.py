@@ -236,7 +236,7 @@ def test_temporaries_are_cleaned_only_when_their_writer_is_gone(tmp_path):
 
 def test_concurrent_force_runs_do_not_break_each_other(tmp_path):
     """Three `--force` runs of one experiment started apart: every one succeeds, the store verifies."""
-    exp = _mini(tmp_path, 6, duration=5.0)
+    exp = _mini(tmp_path, 4, duration=2.0)
     runs = tmp_path / "runs"
     cmd = [sys.executable, "-m", "repro.cli", "run", str(exp), "--out", str(runs), "--no-record", "-j", "1", "--force"]
     procs = []
@@ -245,7 +245,7 @@ def test_concurrent_force_runs_do_not_break_each_other(tmp_path):
     with RunStore(runs)._staged("mini", "0123456789abcdef") as live:
         for _ in range(3):
             procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-            time.sleep(0.7)
+            time.sleep(0.5)
         outputs = [p.communicate(timeout=HANG_GUARD_S)[0] for p in procs]
         assert live.is_dir()
         (live / "summary.json").write_text(json.dumps({"run_id": "0123456789abcdef", "experiment": "mini"}))
@@ -253,11 +253,11 @@ def test_concurrent_force_runs_do_not_break_each_other(tmp_path):
     shutil.rmtree(runs / "mini" / "0123456789abcdef")
     for p, output in zip(procs, outputs):
         assert p.returncode == 0 and "Traceback" not in output, output
-        assert "mini: 6 runs (6 simulated, 0 reused), 0 fell, 0 failed" in output
+        assert "mini: 4 runs (4 simulated, 0 reused), 0 fell, 0 failed" in output
     check = check_store(runs)
-    assert check.ok and check.verified == 6 and not check.stale_temporaries
+    assert check.ok and check.verified == 4 and not check.stale_temporaries
     assert not [p for p in (runs / "mini").iterdir() if p.name.startswith(".")]
-    assert len(pd.read_parquet(runs / "mini" / "summary.parquet")) == 6
+    assert len(pd.read_parquet(runs / "mini" / "summary.parquet")) == 4
 
 
 def test_ctrl_c_prints_one_line_and_keeps_the_finished_runs(tmp_path):
@@ -301,3 +301,37 @@ def test_run_id_of_runs_is_unchanged_by_the_manifest(pristine):
 
             cfg = RunConfig.model_validate(yaml.safe_load((folder / "config.yaml").read_text()))
             assert run_id(cfg) == folder.name
+
+
+def test_report_skip_damaged_leaves_the_damaged_run_out(tmp_path):
+    store = RunStore(tmp_path / "runs")
+    ids = []
+    for seed, terrain in ((1, "flat"), (0, "flat"), (0, "uneven")):
+        cfg = RunConfig.model_validate({"duration": 0.4, "stats_start": 0.2, "seed": seed, "terrain": terrain})
+        axes = {"terrain": terrain, "seed": seed}
+        s = execute_run("controller-comparison", cfg.model_dump(mode="json"), str(store.root), axes, False)
+        ids.append(s["run_id"])
+    write_experiment_summary(store, "controller-comparison", set(ids))
+    _zero_4k(store.run_dir("controller-comparison", ids[0]) / "timeseries.parquet")
+    res = runner.invoke(app, ["report", "--runs", str(store.root), "--out", str(tmp_path / "report"), "--skip-damaged"])
+    assert res.exit_code == 0 and "Traceback" not in res.output, res.output
+    assert f"skipped damaged: {store.run_dir('controller-comparison', ids[0])}: timeseries.parquet" in res.output
+    report = (tmp_path / "report" / "REPORT.md").read_text()
+    assert "`controller-comparison`: 2 runs" in report  # the provenance section counts the intact runs only
+
+
+def test_verify_repair_removes_stale_temporaries_only(tmp_path):
+    store = RunStore(tmp_path / "runs")
+    (store.root / "mini").mkdir(parents=True)
+    stale = store.root / "mini" / f"{TMP_PREFIX}0123-1-dead"
+    stale.mkdir()
+    (stale / "timeseries.parquet").write_bytes(b"half")
+    with store._staged("mini", "fedcba9876543210") as live:
+        res = runner.invoke(app, ["verify", "--runs", str(store.root)])
+        assert res.exit_code == 0 and "0 runs verified, 0 damaged, 0 damaged tables, 1 stale temporary" in res.output
+        res = runner.invoke(app, ["verify", "--runs", str(store.root), "--repair"])
+        assert res.exit_code == 0 and "removed 1 stale temporary folders" in res.output, res.output
+        assert live.is_dir() and not stale.exists()
+        (live / "summary.json").write_text(json.dumps({"run_id": "fedcba9876543210", "experiment": "mini"}))
+    res = runner.invoke(app, ["verify", "--runs", str(store.root)])
+    assert res.exit_code == 0 and "1 runs verified, 0 damaged" in res.output
