@@ -54,6 +54,7 @@ EXPECTED = {
     "repeated_sweep_value.yaml": ":3: sweep.seed: value 0 is repeated",
     "repeated_sweep_run.yaml": ":3: sweep points (seed=1) and (seed=1.0) are the same run",
     "sweep_axis_not_list.yaml": "sweep.seed: Input should be a valid list",
+    "sweep_axis_into_a_value.yaml": ":3: sweep.seed.x: 'seed' is not a section",
     "registered_name.yaml": ":1: name: 'controller-comparison' belongs to experiments/controller-comparison.yaml",
     "inf_gain.yaml": ":4: base.controller.vmc.k_h: Input should be a finite number",
     "nan_fixed_swing_foot.yaml": ":5: base.controller.fixed_swing_foot.0: Input should be a finite number",

@@ -156,7 +156,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
         if not isinstance(node.get(key), dict):
             node[key] = {} if key not in node or node[key] is None else node[key]
             if not isinstance(node[key], dict):
-                raise ConfigError(f"--set {dotted}: '{key}' is not a section")
+                raise ConfigError(f"{dotted}: '{key}' is not a section")
         node = node[key]
     node[keys[-1]] = value
 
@@ -189,7 +189,11 @@ def expand(
         data = copy.deepcopy(base)
         point = {}
         for (axis, _), value in zip(axes, values):
-            set_dotted(data, axis, value)
+            try:
+                set_dotted(data, axis, value)
+            except ConfigError as exc:
+                line = (lines or {}).get(("sweep", axis))
+                raise ConfigError(f"{source}{f':{line}' if line else ''}: sweep.{exc}") from None
             point[axis] = value
         try:
             cfg = RunConfig.model_validate(data)
@@ -259,7 +263,10 @@ def with_overrides(
             axis = key.removeprefix("sweep.")
             data["sweep"][axis] = value if isinstance(value, list) else [value]
         else:
-            set_dotted(data["base"], key.removeprefix("base."), value)
+            try:
+                set_dotted(data["base"], key.removeprefix("base."), value)
+            except ConfigError as exc:
+                raise ConfigError(f"--set {exc}") from None
     try:
         out = ExperimentConfig.model_validate(data)
     except ValidationError as exc:

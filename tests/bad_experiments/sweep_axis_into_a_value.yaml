@@ -1,0 +1,3 @@
+name: axis-into-value
+sweep:
+  seed.x: [1]
