@@ -84,6 +84,7 @@ def run_experiment(
     store.prepare()
     planned: list[PlannedRun] = [run for exp in experiments for run in expand(exp, max_runs=max_runs)]
     for exp in experiments:
+        store.prepare_experiment(exp.name)
         store.clean_temporaries(exp.name)
     pending, done, damaged = plan_pending(planned, store, force)
     for d in damaged:

@@ -335,3 +335,18 @@ def test_verify_repair_removes_stale_temporaries_only(tmp_path):
         (live / "summary.json").write_text(json.dumps({"run_id": "fedcba9876543210", "experiment": "mini"}))
     res = runner.invoke(app, ["verify", "--runs", str(store.root)])
     assert res.exit_code == 0 and "1 runs verified, 0 damaged" in res.output
+
+
+def test_files_where_folders_belong(store, tmp_path):
+    exp, runs, folders = store
+    shutil.rmtree(folders[0])
+    folders[0].write_text("not a run")
+    res = runner.invoke(app, ["run", str(exp), "--out", str(runs), "--no-record", "-j", "1"])
+    assert res.exit_code == 0 and f"redoing damaged run mini/{folders[0].name}: not a folder" in res.output, res.output
+    assert check_store(runs).ok and check_store(runs).verified == 3 and folders[0].is_dir()
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "mini").write_text("")
+    res = runner.invoke(app, ["run", str(exp), "--out", str(tmp_path / "other"), "--no-record"])
+    _ = [line for line in res.output.splitlines() if line.strip()]
+    assert res.exit_code == 2 and _ == [f"error: {tmp_path / 'other' / 'mini'}: not a folder (the run store keeps "
+                                        "the runs of mini there)"], res.output

@@ -178,7 +178,7 @@ def verify_folder(folder: Path, experiment: str, rid: str) -> str | None:
     """None if the run folder is complete and intact, else what is wrong (one line, naming the file)."""
     folder = Path(folder)
     if not folder.is_dir():
-        return "no run folder"
+        return "not a folder" if folder.exists() else "no run folder"
     try:
         key = _stat_key(folder)
     except OSError as exc:
@@ -292,6 +292,13 @@ def _rename_exchange(a: Path, b: Path) -> bool:
     return rc == 0
 
 
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
 def _place(tmp: Path, final: Path) -> None:
     """Move a finished folder into place; an existing one is swapped out atomically, then removed."""
     for _ in range(10):
@@ -302,7 +309,7 @@ def _place(tmp: Path, final: Path) -> None:
             except OSError:  # another writer placed it first: swap with theirs
                 pass
         if _rename_exchange(tmp, final):
-            shutil.rmtree(tmp, ignore_errors=True)  # tmp now holds the old folder
+            _remove(tmp)  # tmp now holds what was there (a folder, or a stray file)
             return
         if final.exists():  # no renameat2: move the old folder aside (a temporary, cleaned when we are gone)
             old = final.parent / f"{TMP_PREFIX}old-{final.name}-{os.getpid()}-{os.urandom(3).hex()}"
@@ -330,6 +337,12 @@ class RunStore:
 
     def run_dir(self, experiment: str, rid: str) -> Path:
         return self.root / experiment / rid
+
+    def prepare_experiment(self, experiment: str) -> None:
+        """The experiment's folder is a folder (or absent): refuse, in one line, a store where it is not."""
+        folder = self.root / experiment
+        if folder.exists() and not folder.is_dir():
+            raise StoreError(f"{folder}: not a folder (the run store keeps the runs of {experiment} there)")
 
     def verify_run(self, experiment: str, rid: str) -> str | None:
         """None if the run is complete (its manifest verifies), else what is wrong with it."""
