@@ -37,6 +37,11 @@ def test_repro_run_flat_trot_writes_a_complete_run_folder(tmp_path):
     assert prov["control_backend"] == ("native" if native else "python")
     table = pd.read_csv(tmp_path / "flat-trot" / "summary.csv")
     assert list(table.run_id) == [run.name]
+    manifest = json.loads((run / "manifest.json").read_text())  # every other file of the folder, hashed
+    assert set(manifest["files"]) == {p.name for p in run.iterdir()} - {"manifest.json"}
+    assert manifest["files"]["summary.json"]["size"] == (run / "summary.json").stat().st_size
+    res = runner.invoke(app, ["verify", "--runs", str(tmp_path)])
+    assert res.exit_code == 0 and f"{tmp_path}: 1 runs verified, 0 damaged" in res.output
 
 
 def test_assumptions_command_lists_the_register():
