@@ -11,7 +11,7 @@ import functools
 import os
 import traceback
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
@@ -106,13 +106,15 @@ def plan_pending(
 ) -> tuple[list[PlannedRun], list[dict], list[Damaged]]:
     """(runs to simulate, summaries of complete runs to reuse, existing runs that are damaged: redone)."""
     pending, done, damaged = [], [], []
-    for run in runs:
-        rid = run_id(run.config)
-        if force:
-            pending.append(run)
-            continue
+    if force:
+        return list(runs), [], []
+    ids = [run_id(run.config) for run in runs]
+    # verification hashes every file of a run (~6 ms for a recorded 20 s run): threads, as hashlib and
+    # file reads release the GIL
+    with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
+        problems = list(pool.map(lambda r_id: store.verify_run(r_id[0].experiment, r_id[1]), zip(runs, ids)))
+    for run, rid, problem in zip(runs, ids, problems):
         folder = store.run_dir(run.experiment, rid)
-        problem = store.verify_run(run.experiment, rid)
         if problem is None:
             done.append(store.read_summary(run.experiment, rid))
         else:
