@@ -2,6 +2,7 @@
 rich markup in user text. Each gives one clear line (file and field named), exit 2, no traceback."""
 
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -28,21 +29,21 @@ def _one_error_line(res, *fragments: str) -> str:
     return lines[0]
 
 
+_MEASURE = """
+import resource, subprocess, sys
+res = subprocess.run([sys.executable, "-m", "repro.cli", *sys.argv[1:]], capture_output=True, text=True)
+sys.stdout.write(res.stdout + res.stderr)
+sys.stderr.write(f"{res.returncode} {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss}")
+"""
+
+
 def _peak_rss_kb(args: list[str]) -> tuple[int, str, int]:
-    """Run `repro ARGS` in a child and return (exit code, output, the child's peak RSS in KB)."""
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # pragma: no cover - child
-        os.close(r)
-        os.dup2(w, 1)
-        os.dup2(w, 2)
-        os.execv(sys.executable, [sys.executable, "-m", "repro.cli", *args])
-    os.close(w)
-    chunks = []
-    with os.fdopen(r, "rb") as fh:
-        chunks.append(fh.read())
-    _, status, usage = os.wait4(pid, 0)
-    return os.waitstatus_to_exitcode(status), b"".join(chunks).decode(errors="replace"), usage.ru_maxrss
+    """(exit code, output, peak RSS in KB) of `repro ARGS`, started from a small wrapper process (a child
+    forked from this test process would start with its RSS)."""
+    res = subprocess.run([sys.executable, "-c", _MEASURE, *args], capture_output=True, text=True,
+                         timeout=HANG_GUARD_S)
+    code, rss = map(int, res.stderr.split()[-2:])
+    return code, res.stdout, rss
 
 
 def test_files_that_would_exhaust_memory_are_refused_within_bounds(tmp_path):
