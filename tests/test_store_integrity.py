@@ -70,6 +70,9 @@ DAMAGE = {
     "a file not in the manifest": (lambda run: (run / "stray.bin").write_bytes(b"x"), "stray.bin: not in the manifest"),
     "deleted manifest": (lambda run: (run / MANIFEST_FILE).unlink(), "manifest.json: missing"),
     "truncated manifest": (lambda run: _truncate(run / MANIFEST_FILE, 40), "manifest.json: cannot be read"),
+    "manifest of the wrong shape": (lambda run: (run / MANIFEST_FILE).write_text('{"files": {"summary.json": 5}}'),
+                                    "manifest.json: cannot be read"),
+    "manifest a list": (lambda run: (run / MANIFEST_FILE).write_text("[1]"), "manifest.json: cannot be read"),
     "manifest of another run": (lambda run: (run / MANIFEST_FILE).write_text(
         (run / MANIFEST_FILE).read_text().replace(run.name, "0" * 16)), "manifest.json: belongs to mini/0000"),
 }

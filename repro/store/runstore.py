@@ -200,7 +200,9 @@ def _check(folder: Path, experiment: str, rid: str) -> str | None:
     try:
         manifest = json.loads(mpath.read_text())
         files = manifest["files"]
-        if not isinstance(files, dict):
+        if not isinstance(manifest, dict) or not isinstance(files, dict) or not all(
+            isinstance(e, dict) for e in files.values()
+        ):
             raise TypeError
     except (OSError, ValueError, KeyError, TypeError):
         return f"{MANIFEST_FILE}: cannot be read"
