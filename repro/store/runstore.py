@@ -270,6 +270,8 @@ def _owner_gone(lock: Path) -> bool:
         fd = os.open(lock, os.O_RDWR)
     except FileNotFoundError:
         return True
+    except OSError:  # not ours to judge (another user's lock): keep its folder
+        return False
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
