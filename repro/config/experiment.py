@@ -16,11 +16,11 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from repro.config.files import EXPERIMENTS_DIR, ConfigError, parse_yaml, read_yaml_lines, resolve_named
+from repro.config.files import EXPERIMENTS_DIR, ConfigError, file_key, parse_yaml, read_yaml_lines, resolve_named
 from repro.config.randomize import with_drawn_conditions
 from repro.config.schema import ExperimentConfig, RunConfig
 
-# Limits of one experiment (the shipped ones: paper 140 runs, sensitivity 756). The grid's size is
+# Limits of one experiment (the shipped ones: paper 800 runs, sensitivity 1,166). The grid's size is
 # computed from the axes' lengths before anything is expanded; `repro run --max-runs N` raises it.
 MAX_RUNS = 10_000
 MAX_SEEDS = 1_000
@@ -84,12 +84,35 @@ def check_grid(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | Non
             seen[key] = v
 
 
+# Experiments loaded and fully validated (with their include trees) by this process: resolved path ->
+# ((max_runs, experiments folder), the (path, file_key) of every file of the tree, the experiment). `repro list` and a run load
+# each file several times; an entry is used only while none of its files has changed.
+_loaded: dict[Path, tuple[tuple, tuple, ExperimentConfig]] = {}
+
+
+def _tree_unchanged(files: tuple) -> bool:
+    try:
+        return all(file_key(p) == k for p, k in files)
+    except OSError:
+        return False
+
+
 def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[Path, ...] = ()) -> ExperimentConfig:
     path = resolve_named(name_or_path, EXPERIMENTS_DIR, "experiment")
     key = path.resolve()
     if key in _stack:
         chain = " -> ".join(p.name for p in (*_stack[_stack.index(key):], key))
         raise ConfigError(f"{path}: include cycle: {chain}")
+    cached = _loaded.get(key)
+    if cached is not None and cached[0] == (max_runs, EXPERIMENTS_DIR) and _tree_unchanged(cached[1]):
+        return cached[2]
+    exp, files = _load_experiment(path, key, max_runs, _stack)
+    _loaded[key] = ((max_runs, EXPERIMENTS_DIR), files, exp)
+    return exp
+
+
+def _load_experiment(path: Path, key: Path, max_runs: int, _stack: tuple[Path, ...]) -> tuple[ExperimentConfig, tuple]:
+    files = [(key, file_key(key))]
     data, lines = read_yaml_lines(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of experiment fields, got {type(data).__name__}")
@@ -106,6 +129,7 @@ def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[P
     for inc in exp.include:
         try:
             load_experiment(inc, max_runs, (*_stack, key))
+            files += _loaded[resolve_named(inc, EXPERIMENTS_DIR, "experiment").resolve()][1]
         except ConfigError as exc:
             first = str(exc).splitlines()[0]
             if "include cycle:" in first:  # named once, by the file that closes the cycle
@@ -113,7 +137,7 @@ def load_experiment(name_or_path: str, max_runs: int = MAX_RUNS, _stack: tuple[P
             line = lines.get(("include",))
             where = f"{path}:{line}" if line else str(path)
             raise ConfigError(f"{where}: include: {first}") from None
-    return exp
+    return exp, tuple(files)
 
 
 def _check_registered_name(exp: ExperimentConfig, path: Path, lines: dict[tuple, int]) -> None:
@@ -133,7 +157,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
         if not isinstance(node.get(key), dict):
             node[key] = {} if key not in node or node[key] is None else node[key]
             if not isinstance(node[key], dict):
-                raise ConfigError(f"--set {dotted}: '{key}' is not a section")
+                raise ConfigError(f"{dotted}: '{key}' is not a section")
         node = node[key]
     node[keys[-1]] = value
 
@@ -166,7 +190,11 @@ def expand(
         data = copy.deepcopy(base)
         point = {}
         for (axis, _), value in zip(axes, values):
-            set_dotted(data, axis, value)
+            try:
+                set_dotted(data, axis, value)
+            except ConfigError as exc:
+                line = (lines or {}).get(("sweep", axis))
+                raise ConfigError(f"{source}{f':{line}' if line else ''}: sweep.{exc}") from None
             point[axis] = value
         try:
             cfg = with_drawn_conditions(RunConfig.model_validate(data))  # the seed's randomized conditions
@@ -236,7 +264,10 @@ def with_overrides(
             axis = key.removeprefix("sweep.")
             data["sweep"][axis] = value if isinstance(value, list) else [value]
         else:
-            set_dotted(data["base"], key.removeprefix("base."), value)
+            try:
+                set_dotted(data["base"], key.removeprefix("base."), value)
+            except ConfigError as exc:
+                raise ConfigError(f"--set {exc}") from None
     try:
         out = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
