@@ -20,7 +20,7 @@ from repro.config.files import EXPERIMENTS_DIR, ConfigError, file_key, parse_yam
 from repro.config.randomize import with_drawn_conditions
 from repro.config.schema import ExperimentConfig, RunConfig
 
-# Limits of one experiment (the shipped ones: paper 800 runs, sensitivity 1,166). The grid's size is
+# Limits of one experiment (the shipped ones: paper 800 runs, sensitivity 1,116). The grid's size is
 # computed from the axes' lengths before anything is expanded; `repro run --max-runs N` raises it.
 MAX_RUNS = 10_000
 MAX_SEEDS = 1_000
