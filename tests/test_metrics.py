@@ -232,6 +232,15 @@ def test_the_report_recomputes_a_stale_store_first(tmp_path):
     assert refresh_store(tmp_path) == 0
 
 
+def test_stance_on_contact_works_with_sensor_noise():
+    cfg = RunConfig.model_validate({"duration": 3.0, "gait": {"stance_on_contact": True}, "noise": {"encoder_rad": 1e-9}})
+    r = run_episode(cfg)
+    t = r.timeseries.t_s.to_numpy()
+    scheduled = ((t[:, None] - np.array([0.0, 0.5, 0.5, 0.0])) % 1.0) < 0.5
+    swing = r.timeseries[[f"swing_{leg}" for leg in LEG_NAMES]].to_numpy().astype(bool)
+    assert (scheduled & ~swing).sum() > 0  # the noisy observation still carries the contacts
+
+
 def test_stance_on_contact_ends_a_swing_at_a_late_touchdown():
     base = {"duration": 3.0}
     timed = run_episode(RunConfig.model_validate(base))

@@ -1,5 +1,6 @@
 """Randomized conditions: common random numbers across controllers, recorded draws, and each drawn
-condition checked in MuJoCo against an independent reference (masses, friction, pushes, latency)."""
+condition checked in MuJoCo against an independent reference (masses, friction, pushes: MuJoCo's own
+model and momentum; latency and the physics-rate rows: a plain reference loop)."""
 
 import mujoco
 import numpy as np
@@ -10,7 +11,11 @@ from repro.config.randomize import NOMINAL, with_drawn_conditions
 from repro.config.schema import Conditions, RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import JOINT_NAMES, total_mass
-from repro.sim.episode import make_physics, run_episode
+from repro.control.controllers import make_controller
+from repro.sim.contacts import contact_table
+from repro.sim.episode import initial_state, make_physics, run_episode
+from repro.sim.steppers import make_step
+from repro.sim.timeseries import StepLog
 
 
 def _drawn(**over) -> RunConfig:
@@ -99,13 +104,36 @@ def test_a_push_changes_the_robots_momentum_by_its_impulse():
     assert abs(dp) > 0.3 * abs(push.impulse_y_ns)  # the push moved the robot, not only the ground
 
 
-def test_latency_delays_the_command_by_whole_physics_steps():
-    base = {"duration": 2.0, "randomize": {"latency_s": {"low": 0.0025, "high": 0.0025}}}
-    cfg = with_drawn_conditions(RunConfig.model_validate(base))
-    assert cfg.conditions.latency_s == pytest.approx(0.0025)
-    late, now = run_episode(cfg), run_episode(RunConfig.model_validate({"duration": 2.0}))
-    assert late.status == now.status == "ok"
-    assert not np.allclose(late.timeseries.trunk_x_m, now.timeseries.trunk_x_m)
+@pytest.mark.parametrize("latency_steps", [0, 1, 2])
+def test_physics_rate_rows_and_latency_match_a_plain_reference_loop(latency_steps):
+    """The episode loop (sensors copied between substeps, the command delayed by whole physics steps)
+    against a plain loop: mj_step one step at a time, sensordata saved after every step, the command
+    taken from a queue. Both on the Python step; contacts.parquet must be identical."""
+    lat = latency_steps * 0.0025
+    cfg = RunConfig.model_validate({"duration": 1.5, "conditions": {"latency_s": lat}})
+    result = run_episode(cfg, backend="python")
+    physics, terrain = make_physics(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    initial_state(physics, cfg, terrain, rng)
+    m, d = physics.model.ptr, physics.data.ptr
+    substeps = cfg.physics.substeps
+    n = int(round(cfg.duration / (substeps * cfg.physics.timestep)))
+    log = StepLog(n, m.nq, m.nv, m.nsensordata)
+    step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, "python")
+    rows, previous = [], np.zeros(m.nu)
+    for k in range(n):
+        if step(k):
+            break
+        command = d.ctrl.copy()
+        for s in range(substeps):
+            d.ctrl[:] = previous if s < latency_steps else command
+            mujoco.mj_step(m, d)
+            rows.append(d.sensordata.copy())
+        previous = command
+    reference = contact_table(np.array(rows), physics.ids, terrain, cfg.physics.timestep)
+    assert len(reference) == len(result.contacts)
+    for col in reference.columns:
+        np.testing.assert_array_equal(result.contacts[col].to_numpy(), reference[col].to_numpy(), err_msg=col)
     with pytest.raises(ValueError, match="longer than a control period"):
         RunConfig.model_validate({"conditions": {"latency_s": 0.006}})
 
@@ -116,3 +144,22 @@ def test_flat_ground_is_a_heightfield_and_the_plane_is_an_ablation():
     kinds = lambda p: {mujoco.mjtGeom(t).name for t in p.model.ptr.geom_type}  # noqa: E731
     assert "mjGEOM_HFIELD" in kinds(flat) and "mjGEOM_HFIELD" not in kinds(plane)
     assert float(np.ptp(flat.model.ptr.hfield_data)) == 0.0
+
+
+def test_feet_on_flat_ground_touch_the_heightfield_only():
+    """The fallback plane lies below the field: a stance foot never touches both (doubled contacts)."""
+    cfg = RunConfig.model_validate({"terrain": "flat"})
+    physics, terrain = make_physics(cfg)
+    initial_state(physics, cfg, terrain, np.random.default_rng(0))
+    m, d = physics.model.ptr, physics.data.ptr
+    ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    field = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+    rng = np.random.default_rng(0)
+    step = make_step(cfg, physics, terrain, make_controller(cfg), rng, StepLog(400, m.nq, m.nv, m.nsensordata))
+    seen = set()
+    for k in range(400):  # 2 s of the proposed controller trotting
+        assert not step(k)
+        for _ in range(cfg.physics.substeps):
+            mujoco.mj_step(m, d)
+            seen |= {int(g) for g in d.contact.geom.ravel()[: 2 * d.ncon]}
+    assert field in seen and ground not in seen

@@ -12,6 +12,7 @@ from dm_control import mjcf
 from repro.config.files import load_terrain_file
 from repro.config.schema import FlatTerrain, PlaneTerrain, UnevenTerrain
 from repro.model.terrain import (
+    FALLBACK_DROP,
     WbRandom,
     _proto_height_sequence,
     add_terrain,
@@ -201,12 +202,12 @@ def test_hfield_matches_mj_ray() -> None:
     for _ in range(200):  # off-node points: height_at must follow MuJoCo's triangles
         x, y = rng.uniform(-4.99, 4.99, size=2)
         z, gid = _ray_down(physics, x, y, 5.0)
-        assert gid == terrain or abs(z - heights.min()) < 1e-9
+        assert gid == terrain
         assert abs(z - surface.height_at(x, y)) < 1e-6
-    # Beyond the patch the plane sits at the lowest terrain height.
+    # Beyond the patch the plane sits FALLBACK_DROP below the lowest terrain height (never touched with it).
     z, gid = _ray_down(physics, 7.0, -8.0, 5.0)
-    assert gid == ground and z == pytest.approx(heights.min(), abs=1e-9)
-    assert surface.height_at(7.0, -8.0) == pytest.approx(heights.min())
+    assert gid == ground and z == pytest.approx(heights.min() - FALLBACK_DROP, abs=1e-9)
+    assert surface.height_at(7.0, -8.0) == pytest.approx(heights.min() - FALLBACK_DROP)
     assert surface.start_height == pytest.approx(_ray_down(physics, 0.0, 0.0, 5.0)[0], abs=1e-6)
 
 

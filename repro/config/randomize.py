@@ -85,7 +85,8 @@ def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
                     impulse_x_ns=size * math.cos(angle), impulse_y_ns=size * math.sin(angle),
                     duration_s=p.duration_s)  # fmt: skip
         c["pushes"] = [push.model_dump()]
-    out: dict[str, Any] = {"conditions": Conditions.model_validate(c).model_dump(mode="json")}
+    # drawn entries replace the config's own; entries not drawn keep what the config set by hand
+    out: dict[str, Any] = {"conditions": Conditions.model_validate(cfg.conditions.model_dump() | c).model_dump(mode="json")}
     if noise:
         out["noise"] = cfg.noise.model_dump() | noise
     return out

@@ -144,7 +144,7 @@ class GaitConfig(Strict):
         "(off = the paper's open-loop timed gait)",
     )
     contact_switch_after: float = Field(
-        0.5, ge=0, le=1, description="with stance_on_contact: the part of the swing after which a touchdown switches"
+        0.5, gt=0, le=1, description="with stance_on_contact: the part of the swing after which a touchdown switches"
     )
 
     @property

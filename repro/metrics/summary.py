@@ -119,7 +119,7 @@ class RunData:
             rows_a = np.searchsorted(t, lift - 1e-9)
             rows_b = np.searchsorted(t, lift + cyc - 1e-9)
             td = touchdown_indices(c[contact_cols("n")[leg]].to_numpy(), rows_a, rows_b)
-            keep = td >= 0
+            keep = (td >= 0) & (td + n_window <= len(c))  # a whole impact window inside the data
             td, lo_t = td[keep], lift[keep]
             fn = c[contact_cols("fn")[leg]].to_numpy()
             peaks, rises = window_peaks(fn, td, n_window)

@@ -49,6 +49,10 @@ from repro.config.schema import FlatTerrain, PlaneTerrain, UnevenTerrain
 FLAT_PAD_BLEND = 0.5
 # Thickness of the hfield's solid base below its lowest point [m] (collision slab only).
 HFIELD_BASE = 0.5
+# The fallback plane beyond a heightfield lies this far below the field's lowest point, so a foot on the
+# field (sunk a few mm into it under load) never also touches the plane: at the same height as a flat
+# field it doubled the contacts (about 3 per stance foot instead of 1).
+FALLBACK_DROP = 0.02
 
 _LCG_A = 1140671485.0
 _LCG_C = 12820163.0
@@ -314,8 +318,8 @@ def add_terrain(
 
     plane: one infinite plane ``ground`` at z = 0.
     uneven: an hfield geom ``terrain`` holding absolute heights (size z = hmax - hmin, geom at
-    z = hmin, no post-compile step), plus the plane ``ground`` at z = hmin so that a robot leaving
-    the patch lands on ground instead of falling forever.
+    z = hmin, no post-compile step), plus the plane ``ground`` FALLBACK_DROP below hmin so that a robot
+    leaving the patch lands on ground instead of falling forever (and never touches both).
     flat: the same hfield and plane with every height 0 (one contact model for flat and uneven).
     """
     if isinstance(cfg, PlaneTerrain):
@@ -348,9 +352,9 @@ def add_terrain(
     root.worldbody.add(
         "geom", name="terrain", type="hfield", hfield=hfield, pos=[0, 0, hmin], material=mat, **_ground_geom_kwargs(friction)
     )
-    _add_ground_plane(root, hmin, friction)
+    _add_ground_plane(root, hmin - FALLBACK_DROP, friction)
 
     frozen = np.array(heights, dtype=float)
     frozen.setflags(write=False)
     start = float(_triangulated(frozen, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
-    return TerrainSurface(cfg.kind, frozen, float(cfg.size_x), float(cfg.size_y), hmin, start)
+    return TerrainSurface(cfg.kind, frozen, float(cfg.size_x), float(cfg.size_y), hmin - FALLBACK_DROP, start)

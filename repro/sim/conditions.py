@@ -58,6 +58,7 @@ def push_forces(cfg: RunConfig, n_steps: int) -> np.ndarray | None:
     f = np.zeros((n_steps, 3))
     for p in cfg.conditions.pushes:
         k0, k1 = int(round(p.time_s / dt_ctrl)), int(round((p.time_s + p.duration_s) / dt_ctrl))
-        f[k0:k1, 0] += p.impulse_x_ns / p.duration_s
-        f[k0:k1, 1] += p.impulse_y_ns / p.duration_s
+        acting = (k1 - k0) * dt_ctrl  # whole control periods: the impulse is delivered exactly
+        f[k0:k1, 0] += p.impulse_x_ns / acting
+        f[k0:k1, 1] += p.impulse_y_ns / acting
     return f

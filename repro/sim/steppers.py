@@ -256,4 +256,4 @@ def _noisy(obs: Observation, noise: NoiseConfig, rng: np.random.Generator) -> Ob
     r, p, y = (np.array([obs.roll, obs.pitch, obs.yaw]) + a * rng.standard_normal(3)).tolist()
     omega = (np.array(obs.omega) + noise.gyro_rad_s * rng.standard_normal(3)).tolist()
     q = (np.array(obs.q) + noise.encoder_rad * rng.standard_normal(8)).tolist()
-    return Observation(obs.t, r, p, y, tuple(omega), obs.v_heading, q, obs.dq)
+    return Observation(obs.t, r, p, y, tuple(omega), obs.v_heading, q, obs.dq, obs.contact)

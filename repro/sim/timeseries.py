@@ -115,7 +115,10 @@ def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
     ground = terrain.heights_at(trunk[:, 0], trunk[:, 1])
     tau, plan, phase, swing, wrench = (ctl[:, 0:8], ctl[:, 8:16], ctl[:, 16:20], ctl[:, 20:24], ctl[:, 24:29])
     lim = cfg.robot.torque_limit
-    tau = np.clip(tau, -lim, lim)  # what the motors applied (MuJoCo clamps ctrl to ctrlrange)
+    # what the motors applied: MuJoCo clamps ctrl to ctrlrange, then scales it by the gear (the drawn motor
+    # strength). With a control latency of L physics steps the first L steps of a period still apply the
+    # previous row's torque.
+    tau = np.clip(tau, -lim, lim) * np.asarray(cfg.conditions.motor_strength_scale)
 
     trunk_block = np.column_stack(
         [t, trunk, qpos[:, 3:7], rpy, v, v_heading, qvel[:, 3:6], np.full(n, cfg.target_speed), trunk[:, 2] - ground,
