@@ -14,7 +14,7 @@ from repro.config.schema import RunConfig
 from repro.report import figures as F
 from repro.report.build import build_report
 from repro.report.claims import (
-    INCONCLUSIVE, NO_DATA_VERDICT, NOT_SUPPORTED, SUPPORTED, ClaimError, evaluate_claims, load_claims,
+    INCONCLUSIVE, NO_DATA_VERDICT, REFUTED, SUPPORTED, ClaimError, evaluate_claims, load_claims,
 )  # fmt: skip
 from repro.report.data import CONTROLLERS, load_runs
 from repro.report.stats import bootstrap_ci, bootstrap_diff
@@ -71,25 +71,37 @@ def test_data_lists_missing_with_command(data, runs):
 
 def test_fig6_panels_and_one_series_per_controller(data):
     fr = F.fig6_orientation(data, seed=0)
-    axes = fr.fig.axes
-    assert len(axes) == 8
-    for ax in axes:
+    axes = np.asarray(fr.fig.axes).reshape(4, 3)
+    for ax in axes[:, :2].flat:
         names = [lab for lab in _labels(ax) if lab in CONTROLLERS.values()]
         assert sorted(names) == sorted(CONTROLLERS.values())
-    assert [a.get_ylabel() for a in axes[::2]] == ["roll [deg]", "pitch [deg]", "yaw [deg]", "forward velocity [m/s]"]
-    assert "flat" in axes[0].get_title() and "uneven" in axes[1].get_title() and "seed 0" in axes[0].get_title()
+    assert [a.get_ylabel() for a in axes[:, 0]] == ["roll [deg]", "pitch [deg]", "yaw [deg]", "forward velocity [m/s]"]
+    assert "flat" in axes[0, 0].get_title() and "uneven" in axes[0, 1].get_title() and "seed 0" in axes[0, 0].get_title()
+    # (c) every run: one dot per run at its summary value, and a mean with its CI per terrain x controller
+    df = data.summary("controller-comparison")
+    for ax, (metric, _) in zip(axes[:, 2], F.EVERY_RUN_ROWS):
+        dots = np.concatenate([c.get_offsets()[:, 1] for c in ax.collections if c.get_label() == "_run"])
+        expected = df[metric].dropna().to_numpy(dtype=float)
+        assert sorted(dots) == pytest.approx(sorted(expected))
+        assert len(ax.containers) == df.groupby(["terrain_kind", "controller"])[metric].count().gt(0).sum()
     plt.close(fr.fig)
 
 
 def test_sweep_figure_panels_and_series(data):
     fr = F.fig_sweep(data)
     assert len(fr.fig.axes) == 4
-    for ax in fr.fig.axes:
+    df = data.summary("terrain-sweep")
+    for ax, (metric, _) in zip(fr.fig.axes, F.SWEEP_METRICS):
         assert len(ax.containers) == len(CTRLS)  # one errorbar series per controller
+        dots = [c.get_offsets()[:, 1] for c in ax.collections if c.get_label() == "_run"]
+        from repro.report.stats import metric_values
+
+        v = metric_values(df, metric)
+        assert sorted(np.concatenate(dots)) == pytest.approx(sorted(v[np.isfinite(v)]))  # every run drawn
         assert sorted(c.get_label() for c in ax.containers) == sorted(CONTROLLERS.values())
         assert "[" in ax.get_ylabel()
         x = ax.containers[0].lines[0].get_xdata()
-        assert min(x) == pytest.approx(0.20, abs=0.01) and max(x) == pytest.approx(0.30, abs=0.01)
+        assert min(x) == pytest.approx(0.20, abs=0.03) and max(x) == pytest.approx(0.30, abs=0.03)  # controllers offset
     est = F.sweep_estimates(data)
     assert set(est.controller) == set(CTRLS) and len(est) == 6
     plt.close(fr.fig)
@@ -173,15 +185,17 @@ def _claim(kind: str, metric: str, b: dict | None = None, **extra) -> dict:
 @pytest.mark.parametrize(
     "claim, verdict",
     [
-        (_claim("greater", "speed", {"controller": "trajectory"}), SUPPORTED),
-        (_claim("less", "speed", {"controller": "trajectory"}), NOT_SUPPORTED),
-        (_claim("greater", "speed", {"controller": "vmc_fixed_swing"}), INCONCLUSIVE),  # CIs overlap
-        (_claim("less", "roll", {"controller": "trajectory"}), SUPPORTED),
-        (_claim("similar", "roll", {"controller": "vmc_fixed_swing"}, abs_tol=0.05), SUPPORTED),
-        (_claim("similar", "roll", {"controller": "trajectory"}, abs_tol=0.05), NOT_SUPPORTED),
-        (_claim("similar", "roll", {"controller": "trajectory"}, rel_tol=0.5), SUPPORTED),
-        (_claim("at_most", "fell", value=0.0), SUPPORTED),
-        (_claim("at_least", "speed", value=0.5), NOT_SUPPORTED),
+        (_claim("greater", "speed", {"controller": "trajectory"}, margin_rel=0.05), SUPPORTED),
+        (_claim("less", "speed", {"controller": "trajectory"}, margin_rel=0.05), REFUTED),  # the opposite
+        # paired differences -0.01 - 9e: mean -0.01, interval [-0.045, 0.025] straddles the 0.0205 margin
+        (_claim("greater", "speed", {"controller": "vmc_fixed_swing"}, margin_rel=0.05), INCONCLUSIVE),
+        (_claim("less", "roll", {"controller": "trajectory"}, margin_rel=0.05), SUPPORTED),
+        (_claim("similar", "roll", {"controller": "vmc_fixed_swing"}, margin=0.05), SUPPORTED),
+        (_claim("similar", "roll", {"controller": "trajectory"}, margin=0.05), REFUTED),
+        (_claim("similar", "roll", {"controller": "trajectory"}, margin_rel=0.5), SUPPORTED),
+        (_claim("at_most", "fell", value=0.0), INCONCLUSIVE),  # 0/5 falls: Wilson [0, 0.43] reaches above 0
+        (_claim("at_most", "fell", value=0.5), SUPPORTED),
+        (_claim("at_least", "speed", value=0.5), REFUTED),
         (_claim("greater", "speed", {"controller": "nobody"}), NO_DATA_VERDICT),
         (_claim("less", "speed", {"axis_swing.mu": 0.0}), NO_DATA_VERDICT),  # column not in the runs
     ],
@@ -235,24 +249,24 @@ def test_bootstrap_deterministic_and_order_free():
     assert d.mean == pytest.approx(1.0) and d.lo > 0.5
 
 
-def test_min_rel_effect_makes_a_tiny_separated_difference_inconclusive(tmp_path):
-    # proposed 0.40 vs trajectory 0.30: 33 % apart, separated -> supported under a 5 % minimum, and
-    # inconclusive under a 50 % minimum (resolved, but smaller than the minimum effect)
-    check = _claim("greater", "speed", {"controller": "trajectory"})
-    [r] = evaluate_claims([check], _synthetic())
+def test_margin_rel_effect_smaller_than_the_margin_is_refuted(tmp_path):
+    # proposed 0.40 vs trajectory 0.30: +0.1 at every seed -> supported under a 5 % margin (0.015), and
+    # refuted under a 50 % margin (0.15): the whole interval is short of the minimum effect
+    [r] = evaluate_claims([_claim("greater", "speed", {"controller": "trajectory"}, margin_rel=0.05)], _synthetic())
     assert r.verdict == SUPPORTED
-    strict = _claim("greater", "speed", {"controller": "trajectory"}, min_rel_effect=0.5)
+    strict = _claim("greater", "speed", {"controller": "trajectory"}, margin_rel=0.5)
     [r] = evaluate_claims([strict], _synthetic())
-    assert r.verdict == INCONCLUSIVE and "minimum effect" in r.checks[0].detail
+    assert r.verdict == REFUTED and "equivalent within ±0.15" in r.checks[0].detail
+    assert r.checks[0].margin == pytest.approx(0.15) and "50 % of |mean(b)|" in r.checks[0].margin_label
     # the file-level default applies to every greater/less check that does not set its own
     path = tmp_path / "c.yaml"
     path.write_text(
-        "defaults: {min_rel_effect: 0.5}\nclaims:\n  - id: x\n    checks:\n"
+        "defaults: {margin_rel: 0.5, margin_reason: test}\nclaims:\n  - id: x\n    checks:\n"
         "      - {experiment: cmp, metric: speed, kind: greater, where: {terrain_kind: flat},"
         " a: {controller: proposed}, b: {controller: trajectory}}\n"
     )
     [r] = evaluate_claims(load_claims(path), _synthetic())
-    assert r.verdict == INCONCLUSIVE
+    assert r.verdict == REFUTED and r.checks[0].margin_reason == "test"
 
 
 def test_report_into_an_unwritable_folder_is_a_one_line_error(tmp_path):

@@ -235,4 +235,4 @@ def test_report_has_sections_findings_and_claims(store, tmp_path, monkeypatch):
     assert verdicts["finding-roll-gains-no-effect"] == "supported"
     assert verdicts["finding-point-feet-fall"] == "inconclusive"  # 3/5: CI reaches below 0.5
     assert verdicts["finding-trunk-mass-slower"] == "supported"
-    assert verdicts["pace-keeps-balance"] == "not supported"
+    assert verdicts["pace-keeps-balance"] == "inconclusive"  # 4/5 falls: Wilson [0.38, 0.96] straddles 0.5

@@ -15,10 +15,12 @@ import matplotlib.pyplot as plt
 
 from repro.config.files import PROJECT_ROOT
 from repro.report import figures as F
-from repro.report.claims import ClaimResult, evaluate_claims, load_claims
+from repro.report.claims import FOOT_AXIS, FOOT_EXPERIMENT, VERDICTS, ClaimResult, evaluate_by_foot, evaluate_claims, load_claims
 from repro.report.data import EXPERIMENTS, Missing, RunsData, load_runs, run_command
 from repro.report.sensitivity import build_sensitivity, findings_markdown, sections_markdown
-from repro.report.tables import claims_table, comparison_table, stop_time_table, sweep_table, write_table
+from repro.report.tables import (
+    claims_by_foot_table, claims_table, comparison_table, stop_time_table, sweep_table, write_table,
+)
 
 DEFAULT_CLAIMS = PROJECT_ROOT / "reports" / "claims.yaml"
 FIGURE_NAMES = ("fig4_swing_trajectory", "fig5_snapshots", "fig6_orientation_velocity", "fig_terrain_sweep")
@@ -31,6 +33,7 @@ class ReportResult:
     missing: list[Missing] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     claims: list[ClaimResult] = field(default_factory=list)
+    claims_by_foot: list[tuple[float, list[ClaimResult]]] = field(default_factory=list)
     figures: list[str] = field(default_factory=list)
 
 
@@ -139,19 +142,25 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
     fdf, fmd = findings_markdown(sens)
     result.written += write_table(fdf, fmd, tab_dir, "findings")
     claims_path = Path(claims_path) if claims_path else DEFAULT_CLAIMS
-    result.claims = evaluate_claims(load_claims(claims_path), {**sens.summaries, **data.summaries},
-                                    {**sens.commands, **commands})
+    claims = load_claims(claims_path)
+    summaries, all_commands = {**sens.summaries, **data.summaries}, {**sens.commands, **commands}
+    result.claims = evaluate_claims(claims, summaries, all_commands)
     cdf, cmd = claims_table(result.claims)
     result.written += write_table(cdf, cmd, tab_dir, "claims")
+    result.claims_by_foot = evaluate_by_foot(claims, summaries, all_commands)
+    fdf_w, fmd_w = claims_by_foot_table(result.claims_by_foot)
+    result.written += write_table(fdf_w, fmd_w, tab_dir, "claims_by_foot")
 
     # REPORT.md
     verdicts = Counter(c.verdict for c in result.claims)
-    order = ("supported", "not supported", "inconclusive", "no data")
+    order = VERDICTS
     md = [
         "# Reproduction report: Sun, “A Combined Cycloid Foot Trajectory and Virtual Model Control for "
         "Quadruped Robots”\n",
         f"Built by `repro report` from the run store `{runs_dir}` (nothing simulated for this report). "
-        "Statistics: mean over seeds with a 95 % percentile-bootstrap CI (10 000 resamples, fixed seed); "
+        "Statistics: the tables and figures give the mean over seeds with a 95 % percentile-bootstrap CI "
+        "(10 000 resamples, fixed seed) and, in the figures, every run as a dot; the claims use small-n "
+        "intervals (see Claims); "
         "the statistics window of each run starts after its `stats_start` (one gait cycle).\n",
         "Claims: " + ", ".join(f"{verdicts[v]} {v}" for v in order if verdicts[v]) + ".\n",
     ]
@@ -161,9 +170,19 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
         md.append("")
     if result.notes:
         md += ["## Notes on the data\n"] + [f"- {n}" for n in result.notes] + [""]
-    md += ["## Claims\n", f"Evaluated from `{claims_path.name}` by the generic rules of `repro/report/claims.py`: "
-           "a difference is supported when the groups' CIs do not overlap, inconclusive when they do; "
-           "`similar` compares the CI of the difference with the stated tolerance.\n", cmd]
+    md += ["## Claims\n", f"Evaluated from `{claims_path.name}` by the one rule of `repro/report/claims.py`. "
+           "Each check has an effect with a 95 % interval: for two groups the mean difference a − b, paired by "
+           "seed (every controller sees the same randomized conditions per seed) with a Student-t interval, or "
+           "Welch's interval where the runs do not pair; fall rates with score intervals (Wilson, Newcombe). "
+           "Each check has a margin fixed in the claims file before the runs, with its reason. **supported**: "
+           "the interval lies entirely beyond the margin on the claimed side; **refuted**: entirely on the other "
+           "side (the opposite, or an effect smaller than the margin; for `similar`, entirely outside the band); "
+           "**inconclusive**: the interval straddles the margin. n: pairs, or runs of a vs b.\n", cmd]
+    md += ["### Verdict by foot half-width\n", f"The headline claims (those with checks on "
+           f"`controller-comparison`) evaluated by the same rule on the `{FOOT_EXPERIMENT}` runs at each "
+           f"`{FOOT_AXIS.removeprefix('axis_')}` (the comparison itself uses 0.08 m, assumption A-foot). Each "
+           "cell: the claim's verdict, then the effect [95 % interval] and n of its check(s). CSV: "
+           "[tables/claims_by_foot.csv](tables/claims_by_foot.csv)\n", fmd_w]
     md += ["### Findings: what the results depend on\n", "One row per sensitivity experiment (details in "
            "[Sensitivity](#sensitivity-what-the-results-depend-on)); the numbers are computed from the runs.\n", fmd]
     md += ["## Fig. 4 — swing foot trajectory\n", _figure_md(drawn["fig4_swing_trajectory"], "fig4", "")]

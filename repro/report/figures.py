@@ -18,7 +18,7 @@ import pandas as pd  # noqa: E402
 
 from repro.control.swing import sample_trajectory, stop_time  # noqa: E402
 from repro.report.data import CONTROLLERS, RunsData  # noqa: E402
-from repro.report.stats import group_estimates  # noqa: E402
+from repro.report.stats import bootstrap_ci, group_estimates, metric_values  # noqa: E402
 
 COLORS = {"proposed": "#1f5fbf", "trajectory": "#e07b00", "vmc_fixed_swing": "#2a9d3c"}
 MARKERS = {"proposed": "o", "trajectory": "s", "vmc_fixed_swing": "^"}
@@ -179,7 +179,9 @@ def fig6_orientation(data: RunsData, seed: int = 0) -> FigureResult | None:
             ("vel_heading_x_mps", "forward velocity [m/s]", False)]  # fmt: skip
     notes, stats_start = [], None
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(4, 2, figsize=(7.2, 8.4), sharex="col", layout="constrained")
+        fig, axes = plt.subplots(4, 3, figsize=(10.4, 8.4), sharex="col", layout="constrained",
+                                 gridspec_kw={"width_ratios": [1, 1, 0.75]})
+        _every_run(data, axes[:, 2])
         for col, (terrain, title) in enumerate((("flat", "(a) flat terrain"), ("uneven", "(b) uneven terrain"))):
             heights = set()
             for ctrl, name in CONTROLLERS.items():
@@ -217,9 +219,60 @@ def fig6_orientation(data: RunsData, seed: int = 0) -> FigureResult | None:
                 ax.axhline(target, color="k", lw=0.8, ls="--", label=f"target {target:.2f} m/s")
         _figure_legend(fig, axes.flat)
     caption = (f"Fig. 6: body orientation and forward velocity (heading frame) of the three controllers, "
-               f"seed {seed} (on uneven ground the seed is also the terrain seed).")
+               f"seed {seed} (on uneven ground the seed is also the terrain seed). (c): every run of the "
+               "comparison, one dot per seed (x: the run fell; forward speed is over survivors only), beside "
+               "the mean and its 95 % bootstrap CI.")
     return FigureResult("fig6_orientation_velocity", "Fig. 6 — body orientation and forward velocity", fig,
                         caption, notes)
+
+
+EVERY_RUN_ROWS = (("roll_rms_deg", "roll RMS [deg]"), ("pitch_rms_deg", "pitch RMS [deg]"),
+                  ("yaw_drift_deg", "yaw drift [deg]"), ("mean_forward_speed_mps", "forward speed [m/s]"))
+
+
+def _dots(ax, x: float, values: np.ndarray, fell: np.ndarray, color: str, width: float = 0.5) -> None:
+    """One dot per run at x (spread sideways in value order, deterministic); runs that fell as x."""
+    order = np.argsort(values, kind="stable")
+    n = len(values)
+    offsets = np.zeros(n)
+    offsets[order] = (np.arange(n) - (n - 1) / 2) * (width / max(n, 1))
+    ok = np.isfinite(values)
+    for mask, marker in ((ok & ~fell, "o"), (ok & fell, "x")):
+        if mask.any():
+            ax.scatter(x + offsets[mask], values[mask], s=12, marker=marker, color=color, alpha=0.7, lw=1.0,
+                       zorder=3, label="_run")
+
+
+def _mean_ci(ax, x: float, values: np.ndarray, color: str, marker: str, label: str | None) -> None:
+    e = bootstrap_ci(values)
+    if e.n == 0:
+        return
+    lo, hi = (e.lo, e.hi) if e.has_ci else (e.mean, e.mean)
+    ax.errorbar([x], [e.mean], yerr=[[e.mean - lo], [hi - e.mean]], color=color, marker=marker, ms=5, lw=1.4,
+                capsize=3, mfc="white", zorder=4, label=label or "_mean")
+
+
+def _every_run(data: RunsData, axes) -> None:
+    """Column (c) of Fig. 6: every run's summary value per terrain and controller, with the mean and CI."""
+    df = data.summary("controller-comparison")
+    terrains = [t for t in ("flat", "uneven") if (df.terrain_kind == t).any()]
+    ctrls = list(CONTROLLERS)
+    for row, (ax, (metric, ylabel)) in enumerate(zip(axes, EVERY_RUN_ROWS)):
+        for ti, terrain in enumerate(terrains):
+            for k, ctrl in enumerate(ctrls):
+                g = df[(df.terrain_kind == terrain) & (df.controller == ctrl)]
+                if not len(g) or metric not in g.columns:
+                    continue
+                x = ti * (len(ctrls) + 1) + k
+                v = metric_values(g, metric)
+                fell = g.fell.astype(bool).to_numpy() if "fell" in g.columns else np.zeros(len(g), bool)
+                _dots(ax, x - 0.12, v, fell, COLORS[ctrl], width=0.4)
+                _mean_ci(ax, x + 0.3, v, COLORS[ctrl], MARKERS[ctrl], None)
+        ax.set_ylabel(ylabel)
+        ax.set_xticks([ti * (len(ctrls) + 1) + (len(ctrls) - 1) / 2 for ti in range(len(terrains))], terrains)
+        ax.set_xlim(-0.7, len(terrains) * (len(ctrls) + 1) - 1.3)
+        if row == 0:
+            ax.set_title("(c) every run, mean, 95 % CI")
 
 
 def sweep_estimates(data: RunsData) -> pd.DataFrame:
@@ -228,10 +281,11 @@ def sweep_estimates(data: RunsData) -> pd.DataFrame:
 
 
 def fig_sweep(data: RunsData) -> FigureResult | None:
-    """Speed, roll RMS, slip and fall rate against terrain height, mean and 95 % CI over seeds."""
+    """Speed, roll RMS, slip and fall rate against terrain height: every run, and the mean and 95 % CI over seeds."""
     est = sweep_estimates(data)
     if len(est) == 0:
         return None
+    df = data.summary("terrain-sweep")
     heights = sorted(est.terrain_height.unique())
     step = min(np.diff(heights)) if len(heights) > 1 else 0.02
     with plt.rc_context(STYLE):
@@ -240,12 +294,18 @@ def fig_sweep(data: RunsData) -> FigureResult | None:
             g = est[est.controller == ctrl].sort_values("terrain_height")
             if len(g) == 0:
                 continue
-            x = g.terrain_height.to_numpy() + (k - 1) * 0.08 * step  # small offsets keep error bars apart
+            x = g.terrain_height.to_numpy() + (k - 1) * 0.22 * step  # offsets keep the controllers apart
+            runs = df[df.controller == ctrl]
             for ax, (m, ylabel) in zip(axes.flat, SWEEP_METRICS):
+                for h, xh in zip(g.terrain_height, x):  # every run, left of its controller's mean
+                    cell = runs[(runs.terrain_height - h).abs() < 1e-9]
+                    fell = cell.fell.astype(bool).to_numpy() if "fell" in cell.columns else np.zeros(len(cell), bool)
+                    _dots(ax, xh - 0.07 * step, metric_values(cell, m), fell,
+                          COLORS[ctrl], width=0.1 * step)
                 y, lo, hi = g[f"{m}_mean"].to_numpy(), g[f"{m}_lo"].to_numpy(), g[f"{m}_hi"].to_numpy()
                 lo, hi = np.where(np.isfinite(lo), lo, y), np.where(np.isfinite(hi), hi, y)
-                ax.errorbar(x, y, yerr=[y - lo, hi - y], color=COLORS[ctrl], marker=MARKERS[ctrl], ms=4, lw=1.2,
-                            capsize=2.5, label=name)
+                ax.errorbar(x + 0.04 * step, y, yerr=[y - lo, hi - y], color=COLORS[ctrl], marker=MARKERS[ctrl],
+                            ms=4, lw=1.2, capsize=2.5, label=name)
                 ax.set_ylabel(ylabel)
         for ax, letter in zip(axes.flat, "abcd"):
             ax.set_title(f"({letter}) {ax.get_ylabel().split(' [')[0]}")
@@ -257,7 +317,8 @@ def fig_sweep(data: RunsData) -> FigureResult | None:
         _figure_legend(fig, axes.flat)
     n = est.n_runs.min(), est.n_runs.max()
     caption = (f"Terrain-height sweep: mean over terrain seeds (n = {n[0]}" + (f"-{n[1]}" if n[1] != n[0] else "")
-               + " per point) with 95 % bootstrap CIs; dotted: 0.24 m, above which the paper reports easier slip.")
+               + " per point) with 95 % bootstrap CIs, and every run as a dot to the left of its mean (x: a run that fell; "
+               "the speed is over survivors only); dotted: 0.24 m, above which the paper reports easier slip.")
     return FigureResult("fig_terrain_sweep", "Terrain-height sweep", fig, caption)
 
 

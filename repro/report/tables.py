@@ -8,9 +8,9 @@ from pathlib import Path
 import pandas as pd
 
 from repro.metrics.summary import METRICS as REGISTRY
-from repro.report.claims import ClaimResult, claims_frame
+from repro.report.claims import NO_DATA_VERDICT, CheckResult, ClaimResult, check_row, claims_frame
 from repro.report.data import CONTROLLERS, RunsData
-from repro.report.stats import Estimate, bootstrap_ci, metric_values
+from repro.report.stats import Estimate, bootstrap_ci, metric_values, modes_label
 
 # The rows of the metric tables: a short label; unit and decimals come from the registry
 # (repro.metrics.summary.METRICS, where each metric is defined).
@@ -83,13 +83,16 @@ def comparison_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
             cells = [label]
             for c in ctrls:
                 g = g_t[g_t.controller == c]
-                e = bootstrap_ci(metric_values(g, metric))
+                v = metric_values(g, metric)
+                e = bootstrap_ci(v)
+                split = "" if metric == "fell" else modes_label(v)
                 rows.append({"terrain": terrain, "controller": c, "metric": metric, "mean": e.mean, "ci_lo": e.lo,
-                             "ci_hi": e.hi, "n": e.n})
-                cells.append(_fmt(e, digits))
+                             "ci_hi": e.hi, "n": e.n, "modes": split})
+                cells.append(_fmt(e, digits) + (f"; {split}" if split else ""))
             body.append(cells)
         body.append(["falls / runs"] + [_falls(g_t[g_t.controller == c]) for c in ctrls])
-        md.append(f"**{terrain}** (mean [95 % CI] over seeds)\n\n" + _md(["metric"] + [CONTROLLERS[c] for c in ctrls], body))
+        md.append(f"**{terrain}** (mean [95 % CI] over seeds; where the runs form separate groups, the modes: "
+                  "repro.report.stats.modes)\n\n" + _md(["metric"] + [CONTROLLERS[c] for c in ctrls], body))
     return pd.DataFrame(rows), "\n".join(md)
 
 
@@ -155,25 +158,58 @@ def _num(x: float, digits: int = 3) -> str:
     return f"{x:.{digits}g}"
 
 
+def _effect_cell(ch: CheckResult) -> str:
+    if ch.effect is None or ch.verdict == NO_DATA_VERDICT or ch.effect.n == 0:
+        return "–"
+    what = "mean(a)" if ch.kind in ("at_most", "at_least") else "a − b"
+    e = ch.effect
+    cell = f"{what} = {e.fmt(3)} ({e.method})"
+    if ch.b is not None and ch.b.n:
+        cell += f"; a = {ch.a.fmt(3)}, b = {ch.b.fmt(3)}"
+    return cell
+
+
+def _check_what(ch: CheckResult) -> str:
+    what = f"`{ch.experiment}`, {ch.where_label}: `{ch.metric}` {ch.kind.replace('_', ' ')}, a = {ch.a_label}"
+    return what + (f"; b = {ch.b_label}" if ch.kind in ("greater", "less", "similar") else f" {ch.b_label}")
+
+
 def claims_table(results: list[ClaimResult]) -> tuple[pd.DataFrame, str]:
+    """One row per check: the claim and its verdict, the check, its margin with the reason, the effect
+    with its 95 % interval, n (pairs or runs per group), and the check's verdict with why."""
     body = []
     for r in results:
         for i, ch in enumerate(r.checks):
-            if ch.verdict == "no data":
-                numbers = "–"
-            elif ch.kind == "similar" and ch.diff is not None:
-                numbers = f"a − b = {ch.diff.fmt(3)}, tolerance ±{_num(ch.tolerance)}"
-            elif ch.b is not None:
-                numbers = f"a = {ch.a.fmt(3)}; b = {ch.b.fmt(3)}"
-            else:
-                numbers = f"a = {ch.a.fmt(3)}; {ch.kind.replace('_', ' ')} {ch.b_label}"
-            what = f"`{ch.experiment}`, {ch.where_label}: `{ch.metric}` {ch.kind.replace('_', ' ')}, a = {ch.a_label}" + (
-                f"; b = {ch.b_label}" if ch.b is not None or ch.kind in ("greater", "less", "similar") else "")
+            claim = (f"**{r.id}** — {r.source}: “{r.quote}”" + (f" ({r.note})" if r.note else "")) if i == 0 else ""
             body.append([
-                f"**{r.id}**" if i == 0 else "", f"**{r.verdict}**" if i == 0 else "",
-                (f"{r.source}: “{r.quote}”" + (f" ({r.note})" if r.note else "")) if i == 0 else "",
-                what, numbers, f"{ch.verdict}; {ch.detail}",
+                claim, f"**{r.verdict}**" if i == 0 else "", _check_what(ch),
+                f"{ch.margin_label} — {ch.margin_reason}" if ch.margin_reason else ch.margin_label,
+                _effect_cell(ch), ch.n_label, f"{ch.verdict}; {ch.detail}",
             ])  # fmt: skip
-    md = _md(["claim", "verdict", "paper", "check", "measured (mean [95 % CI])", "check verdict"], body,
-             ["l"] * 6)
+    md = _md(["claim", "verdict", "check", "margin (reason)", "effect [95 % interval]", "n", "check verdict"], body,
+             ["l"] * 7)
     return claims_frame(results), md
+
+
+def claims_by_foot_table(by_width: list[tuple[float, list[ClaimResult]]]) -> tuple[pd.DataFrame, str]:
+    """The headline claims evaluated on the foot-shape runs: one row per claim, one column per half-width
+    (verdict, then each check's effect, interval and n)."""
+    rows: list[dict] = []
+    ids: list[str] = []
+    cells: dict[tuple[str, float], str] = {}
+    for w, results in by_width:
+        for r in results:
+            if r.id not in ids:
+                ids.append(r.id)
+            parts = []
+            for i, ch in enumerate(r.checks):
+                rows.append({"half_width_m": w, "claim": r.id, "claim_verdict": r.verdict, "check": i + 1,
+                             **check_row(ch)})
+                e = ch.effect
+                num = "–" if e is None or e.n == 0 or ch.verdict == NO_DATA_VERDICT else f"{e.fmt(3)}, n {ch.n_label}"
+                parts.append(num if len(r.checks) == 1 else f"{i + 1}: {ch.verdict}, {num}")
+            cells[(r.id, w)] = f"**{r.verdict}** ({'; '.join(parts)})"
+    widths = [w for w, _ in by_width]
+    body = [[f"**{cid}**"] + [cells.get((cid, w), "–") for w in widths] for cid in ids]
+    md = _md(["claim"] + [f"half-width {w:g} m" for w in widths], body, ["l"] * (1 + len(widths)))
+    return pd.DataFrame(rows), md
