@@ -151,6 +151,23 @@ def test_build_twice_identical(runs, tmp_path):
     assert "## Missing runs" in md and "repro run stop-time" in md
     assert "A-foot" in md  # assumptions register
     assert "no data" in {c.verdict for c in ra.claims}
+    assert "### Verdict by foot half-width" in md and (a / "tables" / "claims_by_foot.csv").is_file()
+    assert "margin (reason)" in md and "not supported" not in md
+
+
+def test_comparison_table_counts_modes():
+    from repro.report.data import RunsData
+    from repro.report.tables import comparison_table
+
+    roll = {"proposed": [0.14, 0.15, 0.13, 0.14, 0.16], "trajectory": [0.14, 0.2, 0.33, 5.6, 5.75]}
+    rows = [{"controller": c, "terrain_kind": "flat", "terrain_height": np.nan, "seed": s, "roll_rms_deg": v,
+             "fell": False} for c, vs in roll.items() for s, v in enumerate(vs)]
+    data = RunsData(Path("."), summaries={"controller-comparison": pd.DataFrame(rows)})
+    df, md = comparison_table(data)
+    line = next(ln for ln in md.splitlines() if ln.startswith("| roll RMS"))
+    assert "2 modes: 3 runs ≈0.22, 2 runs ≈5.7" in line and line.count("modes") == 1
+    cell = df[(df.metric == "roll_rms_deg") & (df.controller == "trajectory")].iloc[0]
+    assert cell.modes == "2 modes: 3 runs ≈0.22, 2 runs ≈5.7"
 
 
 F_NAMES = ("fig4_swing_trajectory", "fig6_orientation_velocity", "fig_terrain_sweep")
