@@ -33,7 +33,7 @@
 # The default for greater/less checks that set no margin (every check below sets its own).
 defaults:
   margin_rel: 0.05
-  margin_reason: "5 % of |mean(b)|: the physics timestep study's tolerance (repro bench); a smaller difference is within the simulation's numerical uncertainty"
+  margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
 claims:
   - id: flat-roll-vs-i
@@ -47,7 +47,7 @@ claims:
         a: {controller: proposed}
         b: {controller: trajectory}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: flat-speed-vs-i
     source: "Sec. 5, flat terrain"
@@ -60,7 +60,7 @@ claims:
         a: {controller: proposed}
         b: {controller: trajectory}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: flat-speed-vs-ii
     source: "Sec. 5, flat terrain"
@@ -73,7 +73,7 @@ claims:
         a: {controller: proposed}
         b: {controller: vmc_fixed_swing}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: flat-orientation-similar-to-ii
     source: "Sec. 5, flat terrain"
@@ -109,7 +109,7 @@ claims:
         a: {controller: proposed}
         b: {controller: trajectory}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: uneven-speed-vs-ii
     source: "Sec. 5, uneven terrain (0.20 m)"
@@ -122,7 +122,7 @@ claims:
         a: {controller: proposed}
         b: {controller: vmc_fixed_swing}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: uneven-balance-vs-ii
     source: "Sec. 5, uneven terrain (0.20 m)"
@@ -157,7 +157,7 @@ claims:
         a: {terrain_height: {gt: 0.24}}
         b: {terrain_height: {le: 0.24}}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: falls-above-0.24
     source: "Sec. 5, terrain sweep"
@@ -184,7 +184,7 @@ claims:
         a: {terrain_kind: uneven}
         b: {terrain_kind: flat}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   # Re-registered with the physics-rate metrics (issue 13), before the stop-time runs with the stance
   # switch were made. The old metric (peak force 50 ms after the control-rate contact flag) caught the
@@ -202,7 +202,7 @@ claims:
         a: {axis_swing.mu: 0.05}
         b: {axis_swing.mu: 0.0}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: stop-time-impact-on-contact
     source: "Sec. 3.3"
@@ -216,7 +216,7 @@ claims:
         a: {axis_swing.mu: 0.05}
         b: {axis_swing.mu: 0.0}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: stop-time-touchdown-speed
     source: "Sec. 3.3"
@@ -230,7 +230,7 @@ claims:
         a: {axis_swing.mu: 0.05}
         b: {axis_swing.mu: 0.0}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: stop-time-can-act
     source: "Sec. 3.3"
@@ -312,7 +312,7 @@ claims:
         a: {axis_controller.vmc.mass_model: trunk}
         b: {axis_controller.vmc.mass_model: whole_robot}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"
 
   - id: pace-keeps-balance
     source: "Sec. 4.1"
@@ -338,4 +338,4 @@ claims:
         a: {terrain_height: {gt: 0.24}}
         b: {terrain_height: {le: 0.24}}
         margin_rel: 0.05
-        margin_reason: "5 % of |mean(b)|: the tolerance of the physics timestep study (repro bench); smaller differences are within the simulation's numerical uncertainty"
+        margin_reason: "the tolerance of the physics timestep study (repro bench): a smaller difference is within the simulation's numerical uncertainty"

@@ -1,8 +1,8 @@
-"""Tables (Markdown for REPORT.md, CSV for analysis): metric means with 95 % bootstrap CIs over seeds."""
+"""Tables (Markdown for REPORT.md, CSV for analysis): metric means with 95 % bootstrap CIs over seeds (with
+the modes where a cell's runs form separate groups), and the claims with their margins, effects and intervals."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import pandas as pd
@@ -152,12 +152,6 @@ def stop_time_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
     return pd.DataFrame(rows), md
 
 
-def _num(x: float, digits: int = 3) -> str:
-    if x is None or not math.isfinite(x):
-        return "–"
-    return f"{x:.{digits}g}"
-
-
 def _effect_cell(ch: CheckResult) -> str:
     if ch.effect is None or ch.verdict == NO_DATA_VERDICT or ch.effect.n == 0:
         return "–"
@@ -171,7 +165,9 @@ def _effect_cell(ch: CheckResult) -> str:
 
 def _check_what(ch: CheckResult) -> str:
     what = f"`{ch.experiment}`, {ch.where_label}: `{ch.metric}` {ch.kind.replace('_', ' ')}, a = {ch.a_label}"
-    return what + (f"; b = {ch.b_label}" if ch.kind in ("greater", "less", "similar") else f" {ch.b_label}")
+    if ch.kind in ("greater", "less", "similar"):
+        return what + f"; b = {ch.b_label}"
+    return what + f"; mean(a) {'≤' if ch.kind == 'at_most' else '≥'} {ch.b_label}"
 
 
 def claims_table(results: list[ClaimResult]) -> tuple[pd.DataFrame, str]:
