@@ -170,6 +170,10 @@ def _foot_store() -> dict[str, pd.DataFrame]:
         speed = 0.3 + 0.02 * s + (diff.get(w, 0.0) if c == "proposed" else 0.0) + 0.0005 * (-1) ** s
         rows.append({"controller": c, "seed": s, "terrain_kind": "flat", "axis_terrain": "flat", "fell": False,
                      "axis_controller.name": c, FOOT_AXIS: w, "mean_forward_speed_mps": speed})
+    for w, c, s in itertools.product((0.08, 0.12, 0.20), ("proposed", "vmc_fixed_swing"), range(4)):
+        fell = c == "vmc_fixed_swing"  # (ii) falls on uneven ground at every width: no survivors' speed
+        rows.append({"controller": c, "seed": s, "terrain_kind": "uneven", "axis_terrain": "uneven", "fell": fell,
+                     "axis_controller.name": c, FOOT_AXIS: w, "mean_forward_speed_mps": np.nan if fell else 0.3})
     return {"foot-shape": pd.DataFrame(rows)}
 
 
@@ -196,3 +200,8 @@ def test_verdict_by_foot_half_width():
     line = next(ln for ln in md.splitlines() if "flat-speed-vs-i" in ln)
     assert line.count("**supported**") == 1 and line.count("**refuted**") == 2 and "4 pairs" in line
     assert set(df.half_width_m) == {0.08, 0.12, 0.20} and "effect_lo" in df.columns
+    assert verdicts[0.12]["uneven-speed-vs-ii"] == INCONCLUSIVE
+    line = next(ln for ln in md.splitlines() if "uneven-speed-vs-ii" in ln)
+    assert "b's 4 runs have no `mean_forward_speed_mps` (4 of them fell" in line
+    # 4/4 falls of (ii) against 0/4: paired Newcombe [0.31, 1] beyond 0.05; 0/4: Wilson [0, 0.49] below 0.5
+    assert all(verdicts[w]["uneven-balance-vs-ii"] == S for w in (0.08, 0.12, 0.20))

@@ -1,12 +1,12 @@
 """The claims' intervals (repro.report.stats): known answers, and the coverage of the 95 % interval of a
 mean measured on synthetic data of known mean at n = 5, 10, 30.
 
-Measured (seed 14, 4000 replicates per cell, t interval of the mean):
+Measured by these tests (fixed seeds, 4000 replicates per cell, t interval of the mean):
 
-| data                                   | n = 5 | n = 10 | n = 30 |
-| normal                                 | 94.8 %| 94.3 % | 95.1 % |
-| bimodal 60 / 40 (modes 0.2 and 5.7)    | 91.6 %| 93.2 % | 93.1 % |
-| bimodal 80 / 20, a rare mode           | 66.8 %| 88.3 % | 94.9 % |
+| data                                         | n = 5  | n = 10 | n = 30 |
+| normal                                       | 94.8 % | 95.0 % | 95.2 % |
+| bimodal 60 / 40 (modes at 0.2 and 5.7)       | 90.9 % | 95.0 % | 94.0 % |
+| bimodal 80 / 20 (a rare mode)                | 65.6 % | 89.1 % | 94.4 % |
 
 The rare-mode row is the honest limit of any interval built from the sample alone: at n = 5 no run
 falls in the rare mode in 0.8^5 = 33 % of samples, and then nothing in the sample says the mode exists;
@@ -62,7 +62,7 @@ def test_coverage_normal_within_92_to_97_percent():
 def test_coverage_bimodal_as_measured():
     rng = np.random.default_rng(SEED + 1)
     sample, mu = _bimodal(0.4)
-    for n, floor in ((5, 0.89), (10, 0.91), (30, 0.91)):  # measured 91.6 / 93.2 / 93.1 %
+    for n, floor in ((5, 0.89), (10, 0.92), (30, 0.92)):  # measured 90.9 / 95.0 / 94.0 %
         c = _coverage(sample, mu, n, rng)
         assert floor <= c <= 0.97, (n, c)
     rare, mu = _bimodal(0.2)
@@ -117,9 +117,9 @@ def test_rate_intervals_known_answers():
 
 
 def test_rate_interval_coverage():
-    """Measured (seed 14, 2000 replicates): Wilson at p = 0.2: 94.4 / 96.8 / 96.5 % (n = 5 / 10 / 30);
-    Newcombe unpaired, 0.5 vs 0.2: 95.7 / 94.6 / 94.6 %; Newcombe paired, 0.3 vs 0.15 sharing 60 % of their
-    randomness: 90.4 / 94.6 / 94.4 %."""
+    """Measured here (2000 replicates): Wilson at p = 0.2: 94.0 / 97.2 / 97.1 % (n = 5 / 10 / 30); Newcombe
+    unpaired, 0.5 vs 0.2: 95.9 / 95.1 / 95.0 %; Newcombe paired, 0.3 vs 0.15 sharing 60 % of their
+    randomness: 91.9 / 94.6 / 93.7 %."""
     rng = np.random.default_rng(SEED)
 
     def cover(n: int, make) -> float:

@@ -128,7 +128,10 @@ def group_estimates(df: pd.DataFrame, by: Sequence[str], metrics: Sequence[str])
 # exact-ish in theory but its interval is erratic at n = 5 (a resampled SD near zero sends its
 # quantiles to infinity). The t interval is exact for normal data at every n >= 2 and, by the CLT, close
 # for other data as n grows; how close at n = 5/10/30 is measured in tests/test_stats.py, for normal and
-# for strongly bimodal data (the shape of baseline (i)'s roll RMS on flat ground).
+# for strongly bimodal data (the shape of baseline (i)'s roll RMS on flat ground). Measured coverage of the
+# 95 % t interval at n = 5 / 10 / 30: normal 94.8 / 95.0 / 95.2 %; bimodal 60/40 90.9 / 95.0 / 94.0 %;
+# bimodal 80/20 (a rare mode) 65.6 / 89.1 / 94.4 %. The last is a limit of the sample, not of the method:
+# at n = 5 a 20 % mode is absent from 33 % of samples. So the report also draws every run and counts modes.
 #
 # Binary metrics (`fell`): a t interval of 0/5 falls is [0, 0], which claims certainty that 5 runs cannot
 # give. Rates get score intervals instead: Wilson's interval for one rate, Newcombe's hybrid score

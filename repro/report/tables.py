@@ -202,7 +202,10 @@ def claims_by_foot_table(by_width: list[tuple[float, list[ClaimResult]]]) -> tup
                 rows.append({"half_width_m": w, "claim": r.id, "claim_verdict": r.verdict, "check": i + 1,
                              **check_row(ch)})
                 e = ch.effect
-                num = "–" if e is None or e.n == 0 or ch.verdict == NO_DATA_VERDICT else f"{e.fmt(3)}, n {ch.n_label}"
+                if e is None or e.n == 0 or ch.verdict == NO_DATA_VERDICT:
+                    num = "–" if ch.verdict == NO_DATA_VERDICT else ch.detail  # e.g. every run of b fell
+                else:
+                    num = f"{e.fmt(3)}, n {ch.n_label}"
                 parts.append(num if len(r.checks) == 1 else f"{i + 1}: {ch.verdict}, {num}")
             cells[(r.id, w)] = f"**{r.verdict}** ({'; '.join(parts)})"
     widths = [w for w, _ in by_width]
