@@ -25,8 +25,10 @@ its t interval (Wilson's for a rate).
 One rule, three verdicts: **supported** when the interval lies entirely beyond the boundary on the claimed
 side; **refuted** when it lies entirely on the other side; **inconclusive** when it straddles the boundary.
 
-- greater (margin m >= 0): supported lo > +m; refuted hi < +m (the opposite, hi < −m, or equivalence
-  within ±m, or any effect smaller than the margin); else inconclusive. less: the mirror (boundary −m).
+- greater (margin m >= 0): supported lo > +m; refuted hi < +m; else inconclusive. less: the mirror
+  (boundary −m). A refutation says which: the opposite (hi < −m), equivalence within ±m (−m < lo), or an
+  interval such as [−2m, +0.5m] that shows neither but excludes every effect of at least m, which is
+  what the claim asserts (the claimed side has one boundary, +m).
 - similar (band ±m): supported when the interval is inside [−m, +m]; refuted when it is entirely above +m
   or below −m; else inconclusive.
 - at_most / at_least `value`: the interval of mean(a) entirely at or below / at or above `value` ->
