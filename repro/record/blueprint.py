@@ -11,6 +11,7 @@ file before any of the recording's data: the viewer then applies it on every loa
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import rerun.blueprint as rrb
@@ -49,11 +50,13 @@ def gait_view(prefix: str = "") -> rrb.TimeSeriesView:
                    axis_y=rrb.ScalarAxis(range=(0.5, len(GAIT_LANES) + 0.5), zoom_lock=True))  # fmt: skip
 
 
+@functools.lru_cache(maxsize=32)
 def default_blueprint(path_min: tuple[float, float] = (0.0, 0.0), path_max: tuple[float, float] = (1.0, 0.0),
                       contours_m: float | None = None) -> rrb.Blueprint:  # fmt: skip
     """3D view (following the trunk, or the whole path) beside roll, pitch, forward velocity, the gait
     diagram, and joints, torques, height, yaw and the virtual wrench in tabs. The 3D view's name states
-    the arrows' scales (and the contour lines' step, `contours_m`, on uneven ground)."""
+    the arrows' scales (and the contour lines' step, `contours_m`, on uneven ground). Kept for runs with
+    the same arguments (~2 ms to build; `run_blueprint` rounds the path's bounds)."""
     note = f"arrows: {ARROW_SCALES}" + (f" · contours every {1000 * contours_m:g} mm" if contours_m else "")
     p = plot_path
     return rrb.Blueprint(

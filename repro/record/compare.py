@@ -9,7 +9,8 @@ and roll, pitch and forward velocity of every run of the tab are overlaid, colou
 (the colours are named in the roll plot's title; hovering a line names its run).
 
 Built from the run folders (timeseries.parquet, config.yaml; no .rrd is read), written once into the
-temporary directory under a name derived from the runs' ids, and reused while they are the same.
+temporary directory under a name derived from the runs' ids (and this package's code), and reused while
+they are the same.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import yaml
 
 from repro.config.schema import RunConfig
 from repro.record.blueprint import comparison_blueprint
-from repro.record.recording import APPLICATION_ID, run_parts
+from repro.record.recording import APPLICATION_ID, run_parts, terrain_label
 from repro.record.series import DEG, Frame, Static, Temporal, plot_path, send, time_column
 from repro.store.runstore import CONFIG_FILE, SUMMARY_FILE, TIMESERIES_FILE
 
@@ -49,10 +50,6 @@ class Run:
     folder: Path
     config: RunConfig
     labels: dict[str, str]  # what differs from the other runs: key -> value, in order
-
-
-def terrain_label(cfg: RunConfig) -> str:
-    return cfg.terrain.kind if cfg.terrain.kind == "flat" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
 
 
 def _leaves(d: Any, prefix: str = "") -> Iterator[tuple[str, str]]:
@@ -91,8 +88,8 @@ def _part(name: str) -> str:
 def comparison_recording(folders: Sequence[Path], out_dir: Path | None = None) -> Path:
     """The runs' comparison recording (built if it is not there yet); returns its path."""
     folders = sorted(folders)
-    ids = [f.name for f in folders]
-    key = hashlib.sha256(json.dumps(ids).encode()).hexdigest()[:16]
+    code = sorted((p.name, p.read_bytes()) for p in Path(__file__).parent.glob("*.py"))  # a changed layout: a new file
+    key = hashlib.sha256(json.dumps([f.name for f in folders]).encode() + repr(code).encode()).hexdigest()[:16]
     out_dir = Path(tempfile.gettempdir()) / "repro-view" if out_dir is None else out_dir
     path = out_dir / f"comparison-{key}.rrd"
     if not path.is_file():

@@ -13,7 +13,7 @@ start-time property, and machine timings are left out of the properties, so reco
 gives data that `rerun rrd compare` finds equal.
 
 The parts: `series` (plots, gait diagram, the part types), `robot` (the bodies), `scene` (ground,
-feet, forces) and `blueprint` (the views).
+feet, forces, the follow camera) and `blueprint` (the views); `compare` puts several runs into one.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import rerun as rr
 
@@ -87,7 +88,8 @@ def run_blueprint(result: EpisodeResult):
     x, y = ts["trunk_x_m"], ts["trunk_y_m"]
     terrain = terrain_surface(result.config, result.terrain)
     contours = contour_step(terrain, *ground_bounds(ts)) if terrain.heights is not None else None
-    return default_blueprint((float(x.min()), float(y.min())), (float(x.max()), float(y.max())), contours)
+    lo, hi = (np.floor(np.array([x.min(), y.min()]) * 2) / 2, np.ceil(np.array([x.max(), y.max()]) * 2) / 2)  # 0.5 m
+    return default_blueprint((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), contours)
 
 
 @dataclass(frozen=True)
@@ -104,11 +106,14 @@ class Property:
 Part = Static | Temporal | RecordingName | Property
 
 
+def terrain_label(cfg: RunConfig) -> str:
+    return cfg.terrain.kind if cfg.terrain.kind == "flat" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
+
+
 def recording_name(cfg: RunConfig, experiment: str) -> str:
     """What tells runs apart first (controller, terrain, seed), the experiment last: the viewer's list
     of sources cuts long names."""
-    terrain = cfg.terrain.kind if cfg.terrain.kind == "flat" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
-    return f"{cfg.controller.name} · {terrain} · seed {cfg.seed} · {experiment}"
+    return f"{cfg.controller.name} · {terrain_label(cfg)} · seed {cfg.seed} · {experiment}"
 
 
 def recording_parts(result: EpisodeResult, summary: dict) -> Iterator[Part]:

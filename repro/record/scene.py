@@ -286,8 +286,10 @@ def camera_parts(ts: Frame, time: rr.TimeColumn, prefix: str = "") -> Iterator[S
     right /= np.linalg.norm(right)
     down = np.cross(forward, right)
     xyzw = _matrix_quat(np.stack([right, down, forward], axis=1))  # camera axes (right, down, forward) in world
+    # Its frustum transparent: it shows (a thin line) while the viewer moves the eye onto the camera.
     yield Static(f"{prefix}{FOLLOW_CAMERA}", (rr.Pinhole(fov_y=0.9, aspect_ratio=1.4, image_plane_distance=0.05,
-                                                         camera_xyz=rr.ViewCoordinates.RDF),))  # fmt: skip
+                                                         camera_xyz=rr.ViewCoordinates.RDF, color=(0, 0, 0, 0),
+                                                         line_width=0.0),))  # fmt: skip
     yield Temporal(f"{prefix}{FOLLOW_CAMERA}", time,
                    rr.Transform3D.columns(translation=target + offset, quaternion=np.tile(xyzw, (len(target), 1))))
 
