@@ -1,7 +1,7 @@
 """Several runs (an experiment's) as one comparison recording, for `repro view EXPERIMENT`.
 
 The viewer shows one recording at a time, so the runs go into one recording, each under an entity
-prefix named by what differs between them (e.g. `uneven_0.20_m/proposed/seed0/`). What differs is read
+prefix named by what differs between them (e.g. `proposed/uneven_0.20_m/seed_0/`). What differs is read
 from the runs' config.yaml: the controller, the terrain, the seed, and any other leaf that is not the
 same in every run. The runs are grouped into tabs by everything but the controller and the seed;
 in a tab, the first seed of each controller is drawn in 3D (one following view each, side by side),

@@ -104,12 +104,11 @@ def _rgb(m: mujoco.MjModel, g: int) -> np.ndarray:
     return (np.asarray(rgba[:3]) * 255).astype(np.uint8)
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate v (k, 3) by wxyz quaternions q (k, 4)."""
-    out = np.empty_like(v)
-    for i in range(len(v)):
-        mujoco.mju_rotVecQuat(out[i], v[i], q[i])
-    return out
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (k, 3) by unit wxyz quaternions q (k, 4) (numpy, broadcast)."""
+    w, u = q[:, :1], q[:, 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
 
 
 def _shapes(m: mujoco.MjModel, geoms: list[int], names: list[str]):
@@ -121,7 +120,7 @@ def _shapes(m: mujoco.MjModel, geoms: list[int], names: list[str]):
     if kind == mujoco.mjtGeom.mjGEOM_BOX:
         return rr.Boxes3D(half_sizes=size, centers=pos, quaternions=xyzw, **style)
     if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:  # Rerun's capsule runs from its translation along its +z
-        start = pos - _rotate(quat, size[:, 1:2] * [0.0, 0.0, 1.0])
+        start = pos - rotate(quat, size[:, 1:2] * [0.0, 0.0, 1.0])
         return rr.Capsules3D(lengths=2 * size[:, 1], radii=size[:, 0], translations=start, quaternions=xyzw, **style)
     if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
         return rr.Cylinders3D(lengths=2 * size[:, 1], radii=size[:, 0], centers=pos, quaternions=xyzw,

@@ -21,7 +21,7 @@ from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import hip_offsets
 from repro.model.terrain import TerrainSurface, add_terrain
-from repro.record.robot import ROBOT, TRUNK, TRUNK_POSE, RobotModel
+from repro.record.robot import ROBOT, TRUNK, TRUNK_POSE, RobotModel, rotate
 from repro.record.series import LEG_RGB, Frame, Static, Temporal
 
 # Entity paths.
@@ -189,13 +189,6 @@ def height_colors(h: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return ((1 - f) * _RAMP[k] + f * _RAMP[k + 1]).astype(np.uint8)
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (k, 3) by wxyz quaternions q (k, 4) (numpy, broadcast)."""
-    w, u = q[:, :1], q[:, 1:]
-    t = 2 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
 def feet_parts(cfg: RunConfig, ts: Frame, time: rr.TimeColumn, prefix: str = "") -> Iterator[Static | Temporal]:
     """Planned (cycloid) feet per step, and the planned and measured foot paths as static strips.
 
@@ -210,7 +203,7 @@ def feet_parts(cfg: RunConfig, ts: Frame, time: rr.TimeColumn, prefix: str = "")
     local = hip_offsets(cfg.robot)[legs] + np.stack([px[rows, legs], np.zeros(len(rows)), pz[rows, legs]], 1)
     trunk = ts[TRUNK_POSE][rows]
     trunk[:, 3:] /= np.linalg.norm(trunk[:, 3:], axis=1, keepdims=True)
-    planned = trunk[:, :3] + _rotate(trunk[:, 3:], local)
+    planned = trunk[:, :3] + rotate(trunk[:, 3:], local)
     per_row = has_plan.sum(1)
     yield Temporal(f"{prefix}{FEET_PLANNED}", time,
                    rr.Points3D.columns(positions=planned, class_ids=legs).partition(per_row))  # fmt: skip
