@@ -21,7 +21,7 @@ from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import hip_offsets
 from repro.model.terrain import TerrainSurface, add_terrain
-from repro.record.robot import ROBOT, TRUNK, TRUNK_POSE, RobotModel
+from repro.record.robot import ROBOT, TRUNK, TRUNK_POSE, RobotModel, rotate
 from repro.record.series import LEG_RGB, Frame, Static, Temporal
 
 # Entity paths.
@@ -189,13 +189,6 @@ def height_colors(h: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return ((1 - f) * _RAMP[k] + f * _RAMP[k + 1]).astype(np.uint8)
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (k, 3) by wxyz quaternions q (k, 4) (numpy, broadcast)."""
-    w, u = q[:, :1], q[:, 1:]
-    t = 2 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
 def feet_parts(cfg: RunConfig, ts: Frame, time: rr.TimeColumn, prefix: str = "") -> Iterator[Static | Temporal]:
     """Planned (cycloid) feet per step, and the planned and measured foot paths as static strips.
 
@@ -210,7 +203,7 @@ def feet_parts(cfg: RunConfig, ts: Frame, time: rr.TimeColumn, prefix: str = "")
     local = hip_offsets(cfg.robot)[legs] + np.stack([px[rows, legs], np.zeros(len(rows)), pz[rows, legs]], 1)
     trunk = ts[TRUNK_POSE][rows]
     trunk[:, 3:] /= np.linalg.norm(trunk[:, 3:], axis=1, keepdims=True)
-    planned = trunk[:, :3] + _rotate(trunk[:, 3:], local)
+    planned = trunk[:, :3] + rotate(trunk[:, 3:], local)
     per_row = has_plan.sum(1)
     yield Temporal(f"{prefix}{FEET_PLANNED}", time,
                    rr.Points3D.columns(positions=planned, class_ids=legs).partition(per_row))  # fmt: skip
@@ -286,8 +279,10 @@ def camera_parts(ts: Frame, time: rr.TimeColumn, prefix: str = "") -> Iterator[S
     right /= np.linalg.norm(right)
     down = np.cross(forward, right)
     xyzw = _matrix_quat(np.stack([right, down, forward], axis=1))  # camera axes (right, down, forward) in world
+    # Its frustum transparent: it shows (a thin line) while the viewer moves the eye onto the camera.
     yield Static(f"{prefix}{FOLLOW_CAMERA}", (rr.Pinhole(fov_y=0.9, aspect_ratio=1.4, image_plane_distance=0.05,
-                                                         camera_xyz=rr.ViewCoordinates.RDF),))  # fmt: skip
+                                                         camera_xyz=rr.ViewCoordinates.RDF, color=(0, 0, 0, 0),
+                                                         line_width=0.0),))  # fmt: skip
     yield Temporal(f"{prefix}{FOLLOW_CAMERA}", time,
                    rr.Transform3D.columns(translation=target + offset, quaternion=np.tile(xyzw, (len(target), 1))))
 
