@@ -12,9 +12,9 @@ import pytest
 from repro.report.build import DEFAULT_CLAIMS
 from repro.report.claims import (
     FOOT_AXIS, INCONCLUSIVE, NO_DATA_VERDICT, REFUTED, SUPPORTED, ClaimError, evaluate_by_foot, evaluate_claims,
-    headline_claims, load_claims, pair_keys, retarget, verdict,
+    evaluate_under_pushes, headline_claims, load_claims, pair_keys, retarget, verdict,
 )  # fmt: skip
-from repro.report.tables import claims_by_foot_table, claims_table
+from repro.report.tables import claims_by_case_table, claims_by_foot_table, claims_table
 
 S, R, I = SUPPORTED, REFUTED, INCONCLUSIVE
 
@@ -205,3 +205,23 @@ def test_verdict_by_foot_half_width():
     assert "b's 4 runs have no `mean_forward_speed_mps` (4 of them fell" in line
     # 4/4 falls of (ii) against 0/4: paired Newcombe [0.31, 1] beyond 0.05; 0/4: Wilson [0, 0.49] below 0.5
     assert all(verdicts[w]["uneven-balance-vs-ii"] == S for w in (0.08, 0.12, 0.20))
+
+
+def test_flat_headline_claims_under_pushes():
+    """push-recovery runs where the proposed controller is faster than (i) without a push and slower under an
+    80 N s sagittal push: the speed claim is supported at 0 N s and refuted at 80 N s; uneven claims left out."""
+    rows = []
+    for d, j, c, s in itertools.product(("sagittal", "lateral"), (0.0, 40.0, 80.0), ("proposed", "trajectory"),
+                                        range(4)):  # fmt: skip
+        gain = {0.0: 0.05, 40.0: 0.0, 80.0: -0.05}[j] if c == "proposed" else 0.0
+        rows.append({"controller": c, "seed": s, "terrain_kind": "flat", "fell": False,
+                     "axis_randomize.push.direction": d, "cond_push_impulse_ns": j + 1e-12,
+                     "axis_controller.name": c, "mean_forward_speed_mps": 0.3 + 0.02 * s + gain})
+    by = evaluate_under_pushes(load_claims(DEFAULT_CLAIMS), {"push-recovery": pd.DataFrame(rows)})
+    assert [label for label, _ in by] == [f"{d} {j} N s" for d in ("sagittal", "lateral") for j in (0, 40, 80)]
+    ids = {r.id for r in by[0][1]}
+    assert "flat-speed-vs-i" in ids and not any(i.startswith("uneven") for i in ids)
+    verdict = {label: {r.id: r.verdict for r in res}["flat-speed-vs-i"] for label, res in by}
+    assert verdict["sagittal 0 N s"] == S and verdict["sagittal 80 N s"] == R and verdict["lateral 40 N s"] == R
+    df, md = claims_by_case_table(by, "push")
+    assert "| claim | sagittal 0 N s | sagittal 40 N s |" in md and set(df.push) == {label for label, _ in by}

@@ -15,11 +15,14 @@ import matplotlib.pyplot as plt
 
 from repro.config.files import PROJECT_ROOT
 from repro.report import figures as F
-from repro.report.claims import FOOT_AXIS, FOOT_EXPERIMENT, VERDICTS, ClaimResult, evaluate_by_foot, evaluate_claims, load_claims
+from repro.report.claims import (
+    FOOT_AXIS, FOOT_EXPERIMENT, PUSH_EXPERIMENT, VERDICTS, ClaimResult, evaluate_by_foot, evaluate_claims,
+    evaluate_under_pushes, load_claims,
+)  # fmt: skip
 from repro.report.data import EXPERIMENTS, Missing, RunsData, load_runs, run_command
 from repro.report.sensitivity import build_sensitivity, findings_markdown, sections_markdown
 from repro.report.tables import (
-    claims_by_foot_table, claims_table, comparison_table, stop_time_table, sweep_table, write_table,
+    claims_by_case_table, claims_by_foot_table, claims_table, comparison_table, stop_time_table, sweep_table, write_table,
 )
 
 DEFAULT_CLAIMS = PROJECT_ROOT / "reports" / "claims.yaml"
@@ -34,6 +37,7 @@ class ReportResult:
     notes: list[str] = field(default_factory=list)
     claims: list[ClaimResult] = field(default_factory=list)
     claims_by_foot: list[tuple[float, list[ClaimResult]]] = field(default_factory=list)
+    claims_under_pushes: list[tuple[str, list[ClaimResult]]] = field(default_factory=list)
     figures: list[str] = field(default_factory=list)
 
 
@@ -150,6 +154,9 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
     result.claims_by_foot = evaluate_by_foot(claims, summaries, all_commands)
     fdf_w, fmd_w = claims_by_foot_table(result.claims_by_foot)
     result.written += write_table(fdf_w, fmd_w, tab_dir, "claims_by_foot")
+    result.claims_under_pushes = evaluate_under_pushes(claims, summaries, all_commands)
+    pdf_p, pmd_p = claims_by_case_table(result.claims_under_pushes, "push")
+    result.written += write_table(pdf_p, pmd_p, tab_dir, "claims_under_pushes")
 
     # REPORT.md
     verdicts = Counter(c.verdict for c in result.claims)
@@ -183,6 +190,10 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
            f"`{FOOT_AXIS.removeprefix('axis_')}` (the comparison itself uses 0.08 m, assumption A-foot). Each "
            "cell: the claim's verdict, then the effect [95 % interval] and n of its check(s). CSV: "
            "[tables/claims_by_foot.csv](tables/claims_by_foot.csv)\n", fmd_w]
+    md += ["### Verdict under pushes\n", f"The flat-ground headline claims evaluated by the same rule on the "
+           f"`{PUSH_EXPERIMENT}` runs (10 s on flat ground, one push at a random time in 5-6 s, the same per seed at "
+           "every impulse), per push direction and impulse; 0 N s is the same protocol without a push. CSV: "
+           "[tables/claims_under_pushes.csv](tables/claims_under_pushes.csv)\n", pmd_p]
     md += ["### Findings: what the results depend on\n", "One row per sensitivity experiment (details in "
            "[Sensitivity](#sensitivity-what-the-results-depend-on)); the numbers are computed from the runs.\n", fmd]
     md += ["## Fig. 4 — swing foot trajectory\n", _figure_md(drawn["fig4_swing_trajectory"], "fig4", "")]

@@ -463,14 +463,19 @@ def headline_claims(claims: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [c for c in claims if any(ch["experiment"] == HEADLINE_EXPERIMENT for ch in c["checks"])]
 
 
-def retarget(claim: dict[str, Any], width: float) -> dict[str, Any]:
-    """A copy of a claim whose controller-comparison checks read the foot-shape runs at one half-width."""
+def retarget_to(claim: dict[str, Any], experiment: str, where: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a claim whose controller-comparison checks read another experiment's runs, narrowed by `where`."""
     c = copy.deepcopy(claim)
     for ch in c["checks"]:
         if ch["experiment"] == HEADLINE_EXPERIMENT:
-            ch["experiment"] = FOOT_EXPERIMENT
-            ch["where"] = {**(ch.get("where") or {}), FOOT_AXIS: float(width)}
+            ch["experiment"] = experiment
+            ch["where"] = {**(ch.get("where") or {}), **where}
     return c
+
+
+def retarget(claim: dict[str, Any], width: float) -> dict[str, Any]:
+    """A copy of a claim whose controller-comparison checks read the foot-shape runs at one half-width."""
+    return retarget_to(claim, FOOT_EXPERIMENT, {FOOT_AXIS: float(width)})
 
 
 def evaluate_by_foot(
@@ -480,6 +485,34 @@ def evaluate_by_foot(
     """The headline claims evaluated on the foot-shape runs, per foot half-width."""
     heads = headline_claims(claims)
     return [(w, evaluate_claims([retarget(c, w) for c in heads], summaries, commands)) for w in widths]
+
+
+# --- the flat-ground headline claims under pushes (issue 14: "whether it holds ... under pushes") ---
+
+PUSH_EXPERIMENT = "push-recovery"
+PUSH_CASES: tuple[tuple[str, dict[str, Any]], ...] = tuple(
+    (f"{d} {j} N s", {"axis_randomize.push.direction": d, "cond_push_impulse_ns": float(j)})
+    for d in ("sagittal", "lateral") for j in (0, 40, 80)
+)  # fmt: skip
+
+
+def flat_headline_claims(claims: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Headline claims all of whose controller-comparison checks are on flat ground (push-recovery is flat)."""
+    def flat(ch: dict[str, Any]) -> bool:
+        return ch["experiment"] != HEADLINE_EXPERIMENT or (ch.get("where") or {}).get("terrain_kind") == "flat"
+
+    return [c for c in headline_claims(claims) if all(flat(ch) for ch in c["checks"])]
+
+
+def evaluate_under_pushes(
+    claims: list[dict[str, Any]], summaries: dict[str, pd.DataFrame], commands: dict[str, str] | None = None,
+    cases: tuple[tuple[str, dict[str, Any]], ...] = PUSH_CASES,
+) -> list[tuple[str, list[ClaimResult]]]:
+    """The flat-ground headline claims evaluated on the push-recovery runs, per push direction and impulse
+    (10 s runs, one push at 5-6 s; statistics from 1 s, so the push is inside the window)."""
+    heads = flat_headline_claims(claims)
+    return [(label, evaluate_claims([retarget_to(c, PUSH_EXPERIMENT, where) for c in heads], summaries, commands))
+            for label, where in cases]
 
 
 def _num(e: Effect | None, attr: str) -> float:

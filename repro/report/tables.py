@@ -4,6 +4,7 @@ the modes where a cell's runs form separate groups), and the claims with their m
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Callable
 
 import pandas as pd
 
@@ -190,6 +191,13 @@ def claims_table(results: list[ClaimResult]) -> tuple[pd.DataFrame, str]:
 def claims_by_foot_table(by_width: list[tuple[float, list[ClaimResult]]]) -> tuple[pd.DataFrame, str]:
     """The headline claims evaluated on the foot-shape runs: one row per claim, one column per half-width
     (verdict, then each check's effect, interval and n)."""
+    return claims_by_case_table(by_width, "half_width_m", lambda w: f"half-width {w:g} m")
+
+
+def claims_by_case_table(by_case: list[tuple[Any, list[ClaimResult]]], key: str,
+                         column: Callable[[Any], str] = str) -> tuple[pd.DataFrame, str]:  # fmt: skip
+    """Claims evaluated per case (a foot width, a push): one row per claim, one column per case."""
+    by_width = by_case
     rows: list[dict] = []
     ids: list[str] = []
     cells: dict[tuple[str, float], str] = {}
@@ -199,7 +207,7 @@ def claims_by_foot_table(by_width: list[tuple[float, list[ClaimResult]]]) -> tup
                 ids.append(r.id)
             parts = []
             for i, ch in enumerate(r.checks):
-                rows.append({"half_width_m": w, "claim": r.id, "claim_verdict": r.verdict, "check": i + 1,
+                rows.append({key: w, "claim": r.id, "claim_verdict": r.verdict, "check": i + 1,
                              **check_row(ch)})
                 e = ch.effect
                 if e is None or e.n == 0 or ch.verdict == NO_DATA_VERDICT:
@@ -210,5 +218,5 @@ def claims_by_foot_table(by_width: list[tuple[float, list[ClaimResult]]]) -> tup
             cells[(r.id, w)] = f"**{r.verdict}** ({'; '.join(parts)})"
     widths = [w for w, _ in by_width]
     body = [[f"**{cid}**"] + [cells.get((cid, w), "–") for w in widths] for cid in ids]
-    md = _md(["claim"] + [f"half-width {w:g} m" for w in widths], body, ["l"] * (1 + len(widths)))
+    md = _md(["claim"] + [column(w) for w in widths], body, ["l"] * (1 + len(widths)))
     return pd.DataFrame(rows), md
