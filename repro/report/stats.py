@@ -209,24 +209,16 @@ def t_quantile(p: float, df: float) -> float:
 
 
 @dataclass(frozen=True)
-class Effect:
+class Effect(Estimate):
     """An interval for a claim: a mean (one group, or a difference a - b) with its 95 % interval.
 
     `method` names the interval; `paired` says whether it came from paired differences; n is the number of
     values the interval stands on (pairs when paired), n_a / n_b the runs of each group."""
 
-    mean: float
-    lo: float
-    hi: float
-    n: int
-    method: str
+    method: str = ""
     paired: bool = False
     n_a: int = 0
     n_b: int = 0
-
-    @property
-    def has_ci(self) -> bool:
-        return math.isfinite(self.lo) and math.isfinite(self.hi)
 
     def fmt(self, digits: int = 3) -> str:
         if self.n == 0 or not math.isfinite(self.mean):
