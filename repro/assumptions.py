@@ -124,7 +124,11 @@ def _register() -> list[Assumption]:
             "for the proposed controller on flat and uneven ground (10 s, seed 0): 5 ms failed (slip 7.3 % off on "
             "flat), 2.5 ms agreed within 3.8 %. The baselines are chaotic: their single-run metrics differ by "
             "8-95 % between dt and dt/2 at every dt tried (2.5 down to 0.5 ms), so they are compared over seeds "
-            "only. The control period must be a whole number of steps (checked). `repro bench` reruns the study.",
+            "only. The control period must be a whole number of steps (checked). `repro bench` reruns the study. "
+            "Rerun on the flat heightfield (A-contact) the study picks no timestep: speed, pitch RMS and foot-centre "
+            "speed agree within 2 % at 2.5 ms, but roll RMS, about 0.0016 deg on perfectly flat ground, differs by "
+            "70 % (0.0016 vs 0.0009 deg at 1.25 ms): a relative tolerance on a near-zero number. 2.5 ms is kept; "
+            "on uneven ground every metric agrees within 3.8 % at 2.5 ms.",
         ),
         Assumption(
             "A-friction", "ground friction", f"{d.physics.friction} (sliding), condim 3", "not given",
