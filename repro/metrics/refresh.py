@@ -56,33 +56,24 @@ def refresh_run(run_dir: str) -> dict[str, Any] | None:
     return fresh
 
 
-def refresh_summaries(
-    root: Path, summaries: list[dict[str, Any]], jobs: int = 1, on_done: Callable[[], None] | None = None
-) -> tuple[list[dict[str, Any]], set[str]]:
+def refresh_summaries(root: Path, summaries: list[dict[str, Any]], jobs: int = 1) -> tuple[list[dict[str, Any]], set[str]]:
     """The summaries with the stale ones recomputed (same order), and the run ids that were."""
     stale = [i for i, s in enumerate(summaries) if is_stale(s)]
     dirs = [str(Path(root) / summaries[i]["experiment"] / summaries[i]["run_id"]) for i in stale]
     out, done = list(summaries), set()
-    for i, fresh in zip(stale, _map(refresh_run, dirs, jobs, on_done)):
+    for i, fresh in zip(stale, _map(refresh_run, dirs, jobs)):
         if fresh is not None:
             out[i] = fresh
             done.add(summaries[i]["run_id"])
     return out, done
 
 
-def _map(fn: Callable[[str], dict | None], items: list[str], jobs: int,
-         on_done: Callable[[], None] | None) -> Iterable[dict | None]:  # fmt: skip
+def _map(fn: Callable[[str], dict | None], items: list[str], jobs: int) -> Iterable[dict | None]:
     if jobs <= 1 or len(items) < PARALLEL_FROM:
-        for item in items:
-            yield fn(item)
-            if on_done:
-                on_done()
+        yield from map(fn, items)
         return
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for result in pool.map(fn, items, chunksize=8):
-            yield result
-            if on_done:
-                on_done()
+        yield from pool.map(fn, items, chunksize=8)
 
 
 def stale_in_store(root: Path) -> list[dict[str, Any]]:
@@ -100,13 +91,13 @@ def stale_in_store(root: Path) -> list[dict[str, Any]]:
     return out
 
 
-def refresh_store(root: Path, jobs: int = 1, on_done: Callable[[], None] | None = None) -> int:
+def refresh_store(root: Path, jobs: int = 1) -> int:
     """Recompute every stale summary in the store, then each affected experiment's summary table (for
     the same runs as before). Returns how many summaries were recomputed."""
     from repro.store.execute import write_experiment_summary
 
     stale = stale_in_store(root)
-    _, ids = refresh_summaries(root, stale, jobs, on_done)
+    _, ids = refresh_summaries(root, stale, jobs)
     store = RunStore(Path(root))
     for experiment in sorted({s["experiment"] for s in stale}):
         table = Path(root) / experiment / "summary.parquet"

@@ -42,7 +42,7 @@ class ContactLog:
     def __init__(self, n_periods: int, substeps: int, nsensor: int) -> None:
         self.inner = substeps - 1
         self.buffer = np.full((n_periods, self.inner, nsensor), np.nan)
-        self.periods = 0  # control periods whose physics steps all ran; the episode loop sets it
+        self.periods = 0  # control periods whose physics steps all ran; set after the episode loop
         self.tail: np.ndarray | None = None  # sensordata after the loop (the last period's last step)
 
 

@@ -119,7 +119,6 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         physics_time += perf_counter() - t0
         if late:
             ctrl[:] = command  # a latency of a whole period: the command acts from the next one
-        clog.periods = k + 1
         if diverged():
             status = "diverged"
             bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
@@ -128,6 +127,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         if on_step is not None and k % 200 == 0:
             on_step(k * dt_ctrl)
     loop_time = perf_counter() - loop0
+    clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 
     timeseries = build_timeseries(log, physics, terrain, cfg)
