@@ -38,7 +38,7 @@ from repro.record.robot import ROBOT, TRUNK, RobotModel, robot_model
 from repro.record.scene import (
     CONTACT_FORCES, FEET_MEASURED, FEET_MEASURED_PATH, FEET_PLANNED, FEET_PLANNED_PATH, FORCE_SCALE_M_PER_N, TERRAIN,
     VMC_FORCE_SCALE_M_PER_N, VMC_TORQUE_SCALE_M_PER_NM, VMC_WRENCH, WORLD, camera_parts, contour_step, feet_parts, force_parts,
-    ground_bounds, scene_styles, terrain_parts, terrain_surface,
+    ground_bounds, has_relief, scene_styles, terrain_parts, terrain_surface,
 )
 from repro.record.series import (
     GAIT, GAIT_LANES, PLOT_COLUMNS, PLOT_GROUPS, PLOTS, TIMELINE, Static, Temporal, plot_parts, plot_path, plot_series,
@@ -87,7 +87,7 @@ def run_blueprint(result: EpisodeResult):
     ts = Frame(result.timeseries)
     x, y = ts["trunk_x_m"], ts["trunk_y_m"]
     terrain = terrain_surface(result.config, result.terrain)
-    contours = contour_step(terrain, *ground_bounds(ts)) if terrain.heights is not None else None
+    contours = contour_step(terrain, *ground_bounds(ts)) if has_relief(terrain) else None
     lo, hi = (np.floor(np.array([x.min(), y.min()]) * 2) / 2, np.ceil(np.array([x.max(), y.max()]) * 2) / 2)  # 0.5 m
     return default_blueprint((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), contours)
 

@@ -76,7 +76,7 @@ def terrain_parts(terrain: TerrainSurface, ts: Frame, prefix: str = "") -> Itera
     """Static ground: a checkered plane around the path; the uneven patch as a height mesh coloured by
     the heights around the path, with contour lines there and a grid on its surface."""
     lo, hi = ground_bounds(ts)
-    if terrain.heights is None or not np.ptp(terrain.heights) > 0:  # a plane, or flat ground's zero hfield
+    if not has_relief(terrain):
         yield Static(f"{prefix}{TERRAIN}/ground", (_checker_mesh(lo, hi, terrain.plane_height),))
         return
     mesh, contours, grid = _uneven_ground(terrain, lo, hi)
@@ -94,6 +94,11 @@ def ground_bounds(ts: Frame) -> tuple[tuple[float, float], tuple[float, float]]:
     lo = np.floor((np.array([x.min(), y.min()]) - GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M
     hi = np.ceil((np.array([x.max(), y.max()]) + GROUND_MARGIN_M) / CHECKER_TILE_M) * CHECKER_TILE_M
     return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))
+
+
+def has_relief(terrain: TerrainSurface) -> bool:
+    """Uneven ground: not a plane, nor flat ground's zero-amplitude heightfield (drawn as a checkered plane)."""
+    return terrain.heights is not None and bool(np.ptp(terrain.heights) > 0)
 
 
 def contour_step(terrain: TerrainSurface, lo: tuple[float, float], hi: tuple[float, float]) -> float:
