@@ -62,13 +62,13 @@ def test_trunk_height_and_feet_are_consistent_with_the_kinematics():
     assert ts.trunk_height_m.between(0.5, 0.75).all()
 
 
-@pytest.mark.parametrize("name", sorted(__import__("repro.control.controllers", fromlist=["CONTROLLERS"]).CONTROLLERS))
+@pytest.mark.parametrize("name", __import__("repro.registry.controllers", fromlist=["builtin_names"]).builtin_names())
 def test_every_registered_controller_runs_and_reports_its_plan(name):
     """One test over the registry: each controller walks 2 s on flat ground, and records a plan
     exactly where its policies have one (swing: always; stance: the trajectory baseline only)."""
-    from repro.control.controllers import CONTROLLERS
+    from repro.registry.controllers import builtin_names
 
-    assert set(CONTROLLERS) == {"proposed", "trajectory", "vmc_fixed_swing"}
+    assert builtin_names() == ["proposed", "trajectory", "vmc_fixed_swing"]
     r = run_episode(RunConfig.model_validate(SHORT | {"controller": {"name": name}}))
     assert r.status == "ok", r.reason
     ts = r.timeseries

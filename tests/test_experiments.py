@@ -27,7 +27,7 @@ EXPECTED = {
     "negative_duration.yaml": "base.duration: Input should be greater than 0",
     "mu_out_of_range.yaml": "base.swing.mu: Input should be less than or equal to 0.2",
     "timestep_not_dividing.yaml": "does not divide the control period",
-    "unknown_controller.yaml": "base.controller.name: Input should be 'proposed', 'trajectory' or 'vmc_fixed_swing'",
+    "unknown_controller.yaml": "base.controller.name: unknown controller 'mpc' (known: proposed, trajectory, vmc_fixed_swing",
     "unknown_gait.yaml": "base.gait.name: Input should be 'trot' or 'pace'",
     "missing_terrain.yaml": "unknown terrain 'mountains'",
     "empty_sweep_axis.yaml": "sweep axis 'seed' is empty",

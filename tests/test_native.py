@@ -9,7 +9,7 @@ that falls and a timestep that diverges.
 import pytest
 
 from repro.config.schema import RunConfig
-from repro.control.controllers import CONTROLLERS
+from repro.registry.controllers import builtin_names
 from repro.sim import steppers
 from repro.sim.episode import run_episode
 
@@ -32,7 +32,7 @@ def _assert_same(a, b) -> None:
 
 @needs_native
 @pytest.mark.parametrize("terrain", ["flat", "uneven"])
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("name", builtin_names())
 def test_every_controller_is_bit_identical(name, terrain):
     a, b = _both({"controller": {"name": name}, "terrain": terrain, "seed": 3})
     assert a.status == "ok"

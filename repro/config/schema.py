@@ -13,9 +13,6 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-CONTROLLER_NAMES = ("proposed", "trajectory", "vmc_fixed_swing")
-
-
 def _scalar_kinds(annotation: Any) -> set[str]:
     """'number' / 'bool' / 'other' for each alternative of a field's type (tuples: their elements)."""
     origin = typing.get_origin(annotation)
@@ -80,6 +77,16 @@ class Strict(BaseModel):
 
 
 PosFloat = Annotated[float, Field(gt=0)]
+
+
+def _one_line(exc: Exception) -> str:
+    """A plug-in's pydantic error as 'params.field: message'; anything else as its message."""
+    errors = getattr(exc, "errors", None)
+    if callable(errors):
+        first = errors()[0]
+        where = ".".join(str(p) for p in first.get("loc", ()))
+        return f"params.{where}: {first.get('msg')}" if where else str(first.get("msg"))
+    return str(exc).splitlines()[0]
 
 
 class FootConfig(Strict):
@@ -185,7 +192,16 @@ class JointPD(Strict):
 
 
 class ControllerConfig(Strict):
-    name: Literal["proposed", "trajectory", "vmc_fixed_swing"] = "proposed"
+    name: str = Field(
+        "proposed", description="a registered controller (repro.registry.controllers: proposed, trajectory, "
+        "vmc_fixed_swing), an entry point of the group repro.controllers, or a plug-in 'module:Class' / 'file.py:Class'",
+    )
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="the controller's own parameters, validated by its Params model"
+    )
+    source_sha: str | None = Field(
+        None, description="filled at validation: a plug-in's source hash, so its runs are redone when it changes"
+    )
     target_speed: float | None = Field(
         None, ge=0, le=2.0, description="v_xd [m/s]; null = S_o / T_stance (kinematically consistent)"
     )
@@ -198,6 +214,31 @@ class ControllerConfig(Strict):
         description="vmc_fixed_swing: swing foot held at (x, lift) in the hip frame [m]; "
         "the joint values are its IK. Default: the apex of the paper's own swing.",
     )
+
+    @field_validator("name")
+    @classmethod
+    def _registered(cls, name: str) -> str:
+        from repro.registry import controllers as registry
+
+        registry.get(name)  # ControllerError (a ValueError): unknown, or a plug-in that does not import
+        return name
+
+    @model_validator(mode="before")
+    @classmethod
+    def _own_params(cls, data: Any) -> Any:
+        """A plug-in's params are validated by its own model (and completed with its defaults)."""
+        from repro.registry import controllers as registry
+
+        if not isinstance(data, dict) or not isinstance(name := data.get("name", "proposed"), str):
+            return data
+        spec = registry.find(name)
+        if spec is None:
+            return data  # the name's own validator says why
+        try:
+            params = registry.validate_params(name, data.get("params") or {})
+        except ValueError as exc:  # ControllerError, or the plug-in's pydantic ValidationError
+            raise PydanticCustomError("controller_params", "{reason}", {"reason": _one_line(exc)}) from None
+        return {**data, "params": params, "source_sha": spec.source_sha}
 
 
 class FlatTerrain(Strict):

@@ -21,6 +21,7 @@ from repro.control import vmc
 from repro.control.gait import EPS, GaitScheduler, GaitState, StanceOnContact
 from repro.control.swing import swing_x, swing_z
 from repro.model.robot import hip_offsets, total_mass
+from repro.registry import controllers as registry
 
 NAN = float("nan")
 
@@ -210,14 +211,23 @@ class PlannedStance:
 
 
 class GaitController:
-    """One interface for all controllers: schedule the gait, let each policy command its legs."""
+    """One interface for all controllers: schedule the gait, let each policy command its legs.
 
-    def __init__(self, cfg: RunConfig, swing: Callable[..., SwingPolicy], stance: Callable[..., StancePolicy]):
+    A controller is a subclass naming its two policies (the paper's three below; a plug-in may do the
+    same with its own policies, or override __call__). Built as cls(cfg), called with an Observation,
+    returns a Command. `params` is the validated `controller.params` (a plug-in's own Params model)."""
+
+    swing_policy: Callable[[RunConfig, Leg], SwingPolicy]
+    stance_policy: Callable[[RunConfig, Leg], StancePolicy]
+
+    def __init__(self, cfg: RunConfig):
+        spec = registry.get(cfg.controller.name)
+        self.params = spec.params.model_validate(cfg.controller.params) if spec.params is not None else None
         self.leg = Leg.from_config(cfg)
         self.gait = GaitScheduler(cfg.gait)
         self.contact_switch = StanceOnContact(cfg.gait) if cfg.gait.stance_on_contact else None
-        self.swing = swing(cfg, self.leg)
-        self.stance = stance(cfg, self.leg)
+        self.swing = type(self).swing_policy(cfg, self.leg)
+        self.stance = type(self).stance_policy(cfg, self.leg)
 
     def __call__(self, obs: Observation) -> Command:
         gait = self.gait(obs.t)
@@ -230,13 +240,19 @@ class GaitController:
         return cmd
 
 
-CONTROLLERS: dict[str, tuple[Callable[..., SwingPolicy], Callable[..., StancePolicy]]] = {
-    "proposed": (CycloidSwing, VirtualModelStance),
-    "trajectory": (CycloidSwing, PlannedStance),
-    "vmc_fixed_swing": (FixedSwing, VirtualModelStance),
-}
+# The paper's three (Sec. 5); their names, labels and colours are in repro.registry.controllers.
+class Proposed(GaitController):
+    swing_policy, stance_policy = CycloidSwing, VirtualModelStance
+
+
+class TrajectoryPlanning(GaitController):
+    swing_policy, stance_policy = CycloidSwing, PlannedStance
+
+
+class VMCFixedSwing(GaitController):
+    swing_policy, stance_policy = FixedSwing, VirtualModelStance
 
 
 def make_controller(cfg: RunConfig) -> GaitController:
-    swing, stance = CONTROLLERS[cfg.controller.name]
-    return GaitController(cfg, swing, stance)
+    """The run's controller, built from the registry entry its name resolves to."""
+    return registry.get(cfg.controller.name).cls(cfg)

@@ -13,11 +13,12 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable, Iterator, Mapping
 
 import pandas as pd
 import yaml
 
+from repro.registry import controllers as registry
 from repro.store.runstore import CONFIG_FILE, CONTACTS_FILE, PROVENANCE_FILE, SUMMARY_FILE, TIMESERIES_FILE, TMP_PREFIX
 from repro.store.verify import intact_run, intact_table
 
@@ -28,12 +29,33 @@ EXPERIMENTS: dict[str, str] = {
     "stop-time": "the Sec. 3.3 stop-time (mu) claim on touchdown impact",
 }
 USABLE_STATUS = ("ok", "fell")
-# Controller order and names used by every figure and table.
-CONTROLLERS: dict[str, str] = {
-    "proposed": "proposed (cycloid swing + VMC)",
-    "trajectory": "(i) trajectory planning [14]",
-    "vmc_fixed_swing": "(ii) VMC + fixed swing [15]",
-}
+_UNRESOLVED: list[str] = []  # controller names in the store that no registry entry or plug-in resolves
+
+
+class ControllerTable(Mapping[str, str]):
+    """Controller order and labels for every figure and table, read from repro.registry.controllers:
+    the built-ins, then plug-ins (registered when their runs are loaded), then names in the store that do
+    not resolve here (shown under their name, never dropped)."""
+
+    def __getitem__(self, name: str) -> str:
+        spec = registry.find(name)
+        return spec.label if spec is not None else name
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(registry.names() + [n for n in _UNRESOLVED if n not in registry.names()])
+
+    def __len__(self) -> int:
+        return len(list(iter(self)))
+
+
+CONTROLLERS = ControllerTable()
+
+
+def note_controllers(names: Iterable[str]) -> None:
+    """Register the controllers of loaded runs (plug-ins import here); keep the ones that do not resolve."""
+    for name in names:
+        if isinstance(name, str) and registry.find(name) is None and name not in _UNRESOLVED:
+            _UNRESOLVED.append(name)
 
 
 def run_command(experiment: str, runs_dir: Path) -> str:
@@ -210,5 +232,7 @@ def load_runs(runs_dir: Path, experiments: dict[str, str] | None = None) -> Runs
             data.notes.append(f"{exp}: {len(bad)} run(s) excluded with status "
                               + ", ".join(f"{s} ({n})" for s, n in bad.status.value_counts().sort_index().items()))
         data.summaries[exp] = df[ok].reset_index(drop=True)
+        if "controller" in df.columns:
+            note_controllers(df.controller.unique())
         data.notes.extend(_coverage(exp, df))
     return data

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator, Mapping
 
 import matplotlib
 
@@ -17,11 +18,28 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from repro.control.swing import sample_trajectory, stop_time  # noqa: E402
+from repro.registry import controllers as registry  # noqa: E402
 from repro.report.data import CONTROLLERS, RunsData  # noqa: E402
 from repro.report.stats import bootstrap_ci, group_estimates, metric_values  # noqa: E402
 
-COLORS = {"proposed": "#1f5fbf", "trajectory": "#e07b00", "vmc_fixed_swing": "#2a9d3c"}
-MARKERS = {"proposed": "o", "trajectory": "s", "vmc_fixed_swing": "^"}
+class _Style(Mapping[str, str]):
+    """A controller's colour or marker from its registry entry (repro.registry.controllers)."""
+
+    def __init__(self, field: str, fallback: str):
+        self.field, self.fallback = field, fallback
+
+    def __getitem__(self, name: str) -> str:
+        spec = registry.find(name)
+        return getattr(spec, self.field) if spec is not None else self.fallback
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(CONTROLLERS)
+
+    def __len__(self) -> int:
+        return len(CONTROLLERS)
+
+
+COLORS, MARKERS = _Style("color", "#555555"), _Style("marker", "x")
 STYLE = {
     "font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 8,
     "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.3,
