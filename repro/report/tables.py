@@ -66,7 +66,8 @@ def _terrain_groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     if len(flat):
         out.append(("flat", flat))
     uneven = df[df.terrain_kind == "uneven"]
-    for h in sorted(uneven.terrain_height.dropna().unique()):
+    heights = uneven.terrain_height.dropna().unique() if "terrain_height" in uneven.columns else []  # flat-only store
+    for h in sorted(heights):
         out.append((f"uneven {h:.2f} m", uneven[(uneven.terrain_height - h).abs() < 1e-9]))
     return out
 

@@ -1,0 +1,95 @@
+"""A plug-in controller from a file outside the package, exactly as the README's "Extending" section shows it:
+validated with its own Params, run by `repro run` in worker processes, recorded, and shown by `repro report`."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from repro.cli import app
+from repro.config.schema import RunConfig
+from repro.registry import controllers as registry
+from repro.sim.episode import run_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+
+def readme_plugin() -> str:
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(# soft_vmc\.py:.*?)```", text, flags=re.S)
+    assert len(blocks) == 1, "the README's Extending section has one soft_vmc.py example"
+    return blocks[0]
+
+
+@pytest.fixture()
+def plugin(tmp_path, monkeypatch) -> str:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "soft_vmc.py").write_text(readme_plugin())
+    return "soft_vmc.py:SoftVMC"
+
+
+SHORT = {"duration": 2.0, "stats_start": 1.0}
+
+
+def test_plugin_validates_its_own_params(plugin):
+    cfg = RunConfig.model_validate(SHORT | {"controller": {"name": plugin}})
+    assert cfg.controller.params == {"stiffness": 0.5}  # completed with the plug-in's default
+    assert cfg.controller.source_sha and len(cfg.controller.source_sha) == 16
+    spec = registry.get(plugin)
+    assert spec.label.startswith("soft VMC") and spec.color == "#7b3294" and not spec.builtin
+    with pytest.raises(ValueError, match=r"params\.stiffness"):
+        RunConfig.model_validate({"controller": {"name": plugin, "params": {"stiffness": 9}}})
+    with pytest.raises(ValueError, match=r"params\.stifness"):
+        RunConfig.model_validate({"controller": {"name": plugin, "params": {"stifness": 1}}})
+    with pytest.raises(ValueError, match="takes no params"):
+        RunConfig.model_validate({"controller": {"name": "proposed", "params": {"x": 1}}})
+    with pytest.raises(ValueError, match="has no class Nope"):
+        RunConfig.model_validate({"controller": {"name": "soft_vmc.py:Nope"}})
+    with pytest.raises(ValueError, match="no such file"):
+        RunConfig.model_validate({"controller": {"name": "missing.py:SoftVMC"}})
+
+
+def test_plugin_equals_the_proposed_controller_at_stiffness_one(plugin):
+    """At scale 1 the plug-in's stance is the proposed controller's: the same episode, bit for bit."""
+    ours = run_episode(RunConfig.model_validate(SHORT | {"controller": {"name": plugin, "params": {"stiffness": 1.0}}}))
+    ref = run_episode(RunConfig.model_validate(SHORT | {"controller": {"name": "proposed"}}))
+    pd.testing.assert_frame_equal(ours.timeseries, ref.timeseries, check_exact=True)
+    soft = run_episode(RunConfig.model_validate(SHORT | {"controller": {"name": plugin, "params": {"stiffness": 0.5}}}))
+    assert not soft.timeseries.roll_rad.equals(ref.timeseries.roll_rad)  # the parameter reaches the stance
+
+
+def test_plugin_source_change_changes_the_run_id(plugin, tmp_path):
+    from repro.store.runstore import run_id
+
+    cfg = RunConfig.model_validate({"controller": {"name": plugin}})
+    before = run_id(cfg)
+    (tmp_path / "other.py").write_text(readme_plugin() + "\n# edited\n")
+    edited = RunConfig.model_validate({"controller": {"name": "other.py:SoftVMC"}})
+    assert edited.controller.source_sha != cfg.controller.source_sha
+    assert run_id(edited.model_copy(update={"controller": cfg.controller.model_copy(
+        update={"source_sha": edited.controller.source_sha})})) != before
+
+
+def test_plugin_runs_in_workers_is_recorded_and_reported(plugin, tmp_path):
+    store = tmp_path / "runs"
+    names = f"[proposed, {plugin}]"
+    res = runner.invoke(app, ["run", "controller-comparison", "--out", str(store), "--seeds", "2", "--duration", "2",
+                              "--set", f"sweep.controller.name={names}", "--set", "sweep.terrain=[flat]", "-j", "2"])
+    assert res.exit_code == 0, res.output
+    table = pd.read_parquet(store / "controller-comparison" / "summary.parquet")
+    assert sorted(table.controller.unique()) == sorted(["proposed", plugin])
+    for rid in table[table.controller == plugin].run_id:
+        folder = store / "controller-comparison" / rid
+        assert (folder / "recording.rrd").stat().st_size > 0
+        cfg = yaml.safe_load((folder / "config.yaml").read_text())
+        assert cfg["controller"]["name"] == plugin and cfg["controller"]["params"] == {"stiffness": 0.5}
+    rep = runner.invoke(app, ["report", "--runs", str(store), "--out", str(tmp_path / "rep")])
+    assert rep.exit_code == 0, rep.output
+    report = (tmp_path / "rep" / "REPORT.md").read_text()
+    assert "soft VMC (cycloid swing + VMC x stiffness)" in report
