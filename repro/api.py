@@ -13,7 +13,7 @@ from rich.text import Text
 from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
 from repro.config.files import ConfigError
 from repro.config.schema import ExperimentConfig
-from repro.metrics.refresh import refresh_summaries
+from repro.store.refresh import refresh_summaries
 from repro.store.execute import (
     ExperimentOutcome,
     is_failure,

@@ -202,7 +202,7 @@ def report(
         _fail("\n".join(f"{p.line()} ({hint})" for p in damaged))
     for p in damaged:
         err.print(Text("skipped damaged: ", style="yellow") + Text(p.line()), highlight=False, soft_wrap=True)
-    from repro.metrics.refresh import refresh_store
+    from repro.store.refresh import refresh_store
     from repro.store.execute import default_jobs
 
     recomputed = refresh_store(runs_dir, jobs=default_jobs())  # summaries of an older metric version

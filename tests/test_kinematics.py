@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from repro.config.schema import RunConfig
-from repro.control import kinematics as kin
+from repro.model import kinematics as kin
 from repro.control.gait import EPS
 from repro.model.robot import hip_offsets
 from repro.sim.episode import make_physics

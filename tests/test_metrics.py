@@ -218,7 +218,7 @@ def test_a_metric_change_recomputes_summaries_without_simulating(tmp_path):
 
 
 def test_the_report_recomputes_a_stale_store_first(tmp_path):
-    from repro.metrics.refresh import refresh_store
+    from repro.store.refresh import refresh_store
 
     args = ["run", "flat-trot", "--duration", "2", "--out", str(tmp_path), "--no-record", "-j", "1"]
     assert runner.invoke(app, args).exit_code == 0

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from repro.config.schema import GaitConfig, RunConfig
-from repro.control import kinematics as kin
+from repro.model import kinematics as kin
 from repro.control import vmc
 from repro.control.controllers import Leg
 from repro.control.gait import PAIRS, GaitScheduler

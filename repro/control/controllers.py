@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 from repro.config.schema import RunConfig
-from repro.control import kinematics as kin
+from repro.model import kinematics as kin
 from repro.control import vmc
 from repro.control.gait import EPS, GaitScheduler, GaitState, StanceOnContact
 from repro.control.swing import swing_x, swing_z

@@ -12,10 +12,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from repro.config.schema import GaitConfig
+from repro.model.legs import EPS, LEG_NAMES, SIDE
 
-LEG_NAMES = ("LF", "RF", "LH", "RH")
-EPS = (1.0, 1.0, -1.0, -1.0)  # eq. 10: +1 front, -1 hind
-SIDE = (1.0, -1.0, 1.0, -1.0)  # +y left, -y right
+__all__ = ["EPS", "LEG_NAMES", "SIDE", "PAIRS", "GaitState", "GaitScheduler", "StanceOnContact"]
 PAIRS = {"trot": ((0, 3), (1, 2)), "pace": ((0, 2), (1, 3))}
 
 

@@ -2,7 +2,7 @@
 
 `METRICS` (repro.metrics.summary) is the registry; `METRICS_VERSION` (a hash of this package's
 source) is stamped into every summary.json, and a summary with another version is recomputed from
-the stored tables (repro.metrics.refresh) instead of re-simulating the run.
+the stored tables (repro.store.refresh) instead of re-simulating the run.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Every metric is a function of a run's stored tables (timeseries.parquet at the control rate,
 contacts.parquet at the physics rate), its config and its outcome, so a metric change recomputes
-summaries from the store (repro.metrics.refresh) and never re-simulates.
+summaries from the store (repro.store.refresh) and never re-simulates.
 
 Steady window: from `stats_start` (default one gait cycle, 1 s) to the end of the episode or the fall.
 The gait schedule (lift-off times, swing and stance phases) is the open-loop one of the config

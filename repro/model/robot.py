@@ -11,8 +11,8 @@ import numpy as np
 from dm_control import mjcf
 
 from repro.config.schema import RobotConfig
-from repro.control.gait import EPS, LEG_NAMES, SIDE
-from repro.control.kinematics import inverse
+from repro.model.kinematics import inverse
+from repro.model.legs import EPS, LEG_NAMES, SIDE
 
 JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
 # Sensors per foot, in sensordata order: the contact sensor (count, force xyz, point xyz), then the

@@ -29,33 +29,34 @@ EXPERIMENTS: dict[str, str] = {
     "stop-time": "the Sec. 3.3 stop-time (mu) claim on touchdown impact",
 }
 USABLE_STATUS = ("ok", "fell")
-_UNRESOLVED: list[str] = []  # controller names in the store that no registry entry or plug-in resolves
+_LOADED: list[str] = []  # the non-built-in controller names in the runs the last load_runs read
 
 
 class ControllerTable(Mapping[str, str]):
     """Controller order and labels for every figure and table, read from repro.registry.controllers:
-    the built-ins, then plug-ins (registered when their runs are loaded), then names in the store that do
-    not resolve here (shown under their name, never dropped)."""
+    the built-ins, then the other controllers of the loaded runs (plug-ins, imported when their runs are
+    loaded; a name that does not resolve here is shown as it is, never dropped)."""
 
     def __getitem__(self, name: str) -> str:
         spec = registry.find(name)
         return spec.label if spec is not None else name
 
     def __iter__(self) -> Iterator[str]:
-        return iter(registry.names() + [n for n in _UNRESOLVED if n not in registry.names()])
+        return iter(registry.builtin_names() + _LOADED)
 
     def __len__(self) -> int:
-        return len(list(iter(self)))
+        return len(registry.builtin_names()) + len(_LOADED)
 
 
 CONTROLLERS = ControllerTable()
 
 
 def note_controllers(names: Iterable[str]) -> None:
-    """Register the controllers of loaded runs (plug-ins import here); keep the ones that do not resolve."""
+    """Register the controllers of loaded runs (plug-ins import here), in order of first appearance."""
     for name in names:
-        if isinstance(name, str) and registry.find(name) is None and name not in _UNRESOLVED:
-            _UNRESOLVED.append(name)
+        if isinstance(name, str) and name not in registry.builtin_names() and name not in _LOADED:
+            registry.find(name)
+            _LOADED.append(name)
 
 
 def run_command(experiment: str, runs_dir: Path) -> str:
@@ -214,6 +215,7 @@ def _key(v: Any) -> Any:
 def load_runs(runs_dir: Path, experiments: dict[str, str] | None = None) -> RunsData:
     runs_dir = Path(runs_dir)
     data = RunsData(runs_dir)
+    _LOADED.clear()  # the controllers the report shows are the ones in this store
     for exp, purpose in (experiments or EXPERIMENTS).items():
         folder = runs_dir / exp
         df = intact_table(folder) if folder.is_dir() else None  # repro.store.verify: intact runs only

@@ -104,7 +104,7 @@ class ExperimentOutcome:
     total: int
     reused: int
     ran: int
-    recomputed: int = 0  # reused runs whose metrics were recomputed from their tables (repro.metrics.refresh)
+    recomputed: int = 0  # reused runs whose metrics were recomputed from their tables (repro.store.refresh)
     failed: list[dict[str, Any]] = field(default_factory=list)  # status error or diverged
     summaries: list[dict[str, Any]] = field(default_factory=list)
 

@@ -1,0 +1,11 @@
+"""The robot's leg layout, one definition for the model, the controllers, the recording and the report.
+
+Legs are ordered {0, 1, 2, 3} = {LF, RF, LH, RH} (Sec. 4.1; see repro.control.gait for the reading of
+its leg numbering). Their kinematics (eqs. 6-10) are in repro.model.kinematics.
+"""
+
+from __future__ import annotations
+
+LEG_NAMES = ("LF", "RF", "LH", "RH")
+EPS = (1.0, 1.0, -1.0, -1.0)  # eq. 10: +1 front, -1 hind
+SIDE = (1.0, -1.0, 1.0, -1.0)  # +y left, -y right
