@@ -25,6 +25,7 @@ def test_registry_imports_nothing_of_repro_at_module_level():
         tree = ast.parse(path.read_text())
         for node in tree.body:  # module level only; entries import their implementation on first use
             if isinstance(node, ast.ImportFrom):
-                assert not (node.module or "").startswith("repro"), f"{path.name}: from {node.module} import ..."
+                module = node.module or ""
+                assert not module.startswith("repro") or module.startswith("repro.registry"), f"{path.name}: {module}"
             if isinstance(node, ast.Import):
                 assert not any(a.name.startswith("repro") for a in node.names), path.name

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -93,3 +94,52 @@ def test_plugin_runs_in_workers_is_recorded_and_reported(plugin, tmp_path):
     assert rep.exit_code == 0, rep.output
     report = (tmp_path / "rep" / "REPORT.md").read_text()
     assert "soft VMC (cycloid swing + VMC x stiffness)" in report
+
+
+def readme_terrain() -> str:
+    blocks = re.findall(r"```python\n(# ramp\.py:.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    assert len(blocks) == 1
+    return blocks[0]
+
+
+def test_plugin_terrain_builds_walks_and_is_labelled(tmp_path, monkeypatch):
+    """A ramp from a file: validated by its own model, built into MuJoCo (the foot rises with the ground),
+    read by the fall test's height, labelled in the recording and grouped in the report's tables."""
+    import mujoco
+    from repro.model.scene import build_scene
+    from repro.record.recording import terrain_label
+    from repro.report.tables import _terrain_groups
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ramp.py").write_text(readme_terrain())
+    cfg = RunConfig.model_validate(SHORT | {"duration": 6.0, "terrain": {"kind": "ramp.py:Ramp", "slope": 0.1}})
+    assert cfg.terrain.slope == 0.1 and terrain_label(cfg) == "ramp 10 %"
+    with pytest.raises(ValueError, match=r"terrain\.slope"):
+        RunConfig.model_validate({"terrain": {"kind": "ramp.py:Ramp", "slope": 2}})
+    with pytest.raises(ValueError, match="unknown terrain kind 'ramps'"):
+        RunConfig.model_validate({"terrain": {"kind": "ramps"}})
+    # MuJoCo's own ray cast onto the built ground agrees with the surface the fall test reads
+    from dm_control import mjcf
+
+    scene = build_scene(cfg)
+    physics, terrain = mjcf.Physics.from_mjcf_model(scene.mjcf_model), scene.terrain
+    m, d = physics.model.ptr, physics.data.ptr
+    geomid = np.array([-1], dtype=np.int32)
+    for x in (0.0, 2.0, 4.0):
+        dist = mujoco.mj_ray(m, d, np.array([x, 0.3, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid)
+        assert abs((5.0 - dist) - terrain.height_at(x, 0.3)) < 1e-6
+    assert abs(terrain.height_at(4.0, 0.0) - 0.3) < 1e-9
+    r = run_episode(cfg)
+    assert r.status in ("ok", "fell")
+    ts = r.timeseries
+    # Stance feet on the ramp stand on it: foot centre one foot radius above the ground under it.
+    # (The proposed controller does not walk far up a 10 % ramp: it falls within a few metres; a finding
+    # of this plug-in, not a test of it.)
+    on_ramp = []
+    for leg in ("LF", "RF", "LH", "RH"):
+        x, y, z = (ts[f"footw_{leg}_{a}_m"] for a in "xyz")
+        stance = (ts[f"swing_{leg}"] == 0) & (x > 1.1) & (ts.t_s < (r.fall_time_s or 1e9) - 0.5)
+        on_ramp += [zi - cfg.robot.foot.radius - terrain.height_at(xi, yi) for xi, yi, zi in zip(x[stance], y[stance], z[stance])]
+    assert len(on_ramp) > 20 and np.median(np.abs(on_ramp)) < 0.01, (len(on_ramp), np.median(on_ramp))
+    groups = _terrain_groups(pd.DataFrame({"terrain_kind": ["flat", "ramp.py:Ramp"], "x": [1, 2]}))
+    assert [g for g, _ in groups] == ["flat", "ramp.py:Ramp"]

@@ -10,7 +10,7 @@ import types
 import typing
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 def _scalar_kinds(annotation: Any) -> set[str]:
@@ -241,7 +241,17 @@ class ControllerConfig(Strict):
         return {**data, "params": params, "source_sha": spec.source_sha}
 
 
-class FlatTerrain(Strict):
+class TerrainBase(Strict):
+    """A ground kind's config: `kind` names its registry entry (repro.registry.terrains)."""
+
+    kind: str
+
+    def label(self) -> str:
+        """How tables, figures and the viewer name this ground."""
+        return self.kind
+
+
+class FlatTerrain(TerrainBase):
     """Flat ground as a heightfield of zero amplitude on the uneven terrain's default grid, so flat and
     uneven ground share one contact model (MuJoCo's hfield collider; see assumption A-contact)."""
 
@@ -252,14 +262,14 @@ class FlatTerrain(Strict):
     y_dim: int = Field(50, ge=2, le=2000, description="grid points along y")
 
 
-class PlaneTerrain(Strict):
+class PlaneTerrain(TerrainBase):
     """MuJoCo's infinite plane: a different contact model from the heightfield (fewer contact points
     per cylinder foot); for the ablation that shows what the plane changes."""
 
     kind: Literal["plane"] = "plane"
 
 
-class UnevenTerrain(Strict):
+class UnevenTerrain(TerrainBase):
     """Port of Webots' UnevenTerrain PROTO (the paper's Sec. 5); see repro.model.terrain."""
 
     kind: Literal["uneven"] = "uneven"
@@ -272,8 +282,12 @@ class UnevenTerrain(Strict):
     seed: int | None = Field(None, ge=0, description="randomSeed; null = the run seed")
     flat_start: float = Field(1.5, ge=0, description="half-size of a flat pad around the start [m]")
 
+    def label(self) -> str:
+        return f"uneven {self.height:.2f} m"
 
-TerrainConfig = Annotated[Union[FlatTerrain, PlaneTerrain, UnevenTerrain], Field(discriminator="kind")]
+
+# Any registered ground (its own model validates it, chosen by `kind`); dumped with all its fields.
+TerrainConfig = SerializeAsAny[TerrainBase]
 
 
 class InitConfig(Strict):
@@ -392,10 +406,18 @@ class RunConfig(Strict):
     @field_validator("terrain", mode="before")
     @classmethod
     def _terrain_by_name(cls, value: Any) -> Any:
+        """A name from terrains/, or a mapping validated by the model its `kind` names (default flat)."""
         if isinstance(value, str):
             from repro.config.files import load_terrain_file
 
-            return load_terrain_file(value)
+            value = load_terrain_file(value)
+        if isinstance(value, dict):
+            from repro.registry import terrains
+
+            kind = value.get("kind", "flat")
+            if not isinstance(kind, str):
+                raise ValueError(f"kind: must be a string, not {kind!r}")
+            return terrains.config_class(kind).model_validate({**value, "kind": kind})
         return value
 
     @field_validator("randomize", mode="before")

@@ -43,7 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from dm_control import mjcf
 
-from repro.config.schema import FlatTerrain, PlaneTerrain, UnevenTerrain
+from repro.config.schema import FlatTerrain, PlaneTerrain, TerrainBase, UnevenTerrain
+from repro.registry import terrains
 
 # Width of the smooth ramp between the flat start pad and the raw noise [m].
 FLAT_PAD_BLEND = 0.5
@@ -311,24 +312,34 @@ def _add_ground_plane(root: mjcf.RootElement, z: float, friction: float) -> None
     )
 
 
-def add_terrain(
-    root: mjcf.RootElement, cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int, friction: float
-) -> TerrainSurface:
-    """Add the ground to ``root.worldbody`` and return its surface description.
+def add_terrain(root: mjcf.RootElement, cfg: TerrainBase, seed: int, friction: float) -> TerrainSurface:
+    """Add the ground to ``root.worldbody`` and return its surface description, by the builder its
+    kind registers (repro.registry.terrains): build_plane, build_flat and build_uneven for the built-ins."""
+    return terrains.build(cfg, root, seed, friction)
 
-    plane: one infinite plane ``ground`` at z = 0.
-    uneven: an hfield geom ``terrain`` holding absolute heights (size z = hmax - hmin, geom at
-    z = hmin, no post-compile step), plus the plane ``ground`` FALLBACK_DROP below hmin so that a robot
-    leaving the patch lands on ground instead of falling forever (and never touches both).
-    flat: the same hfield and plane with every height 0 (one contact model for flat and uneven).
-    """
-    if isinstance(cfg, PlaneTerrain):
-        _add_ground_plane(root, 0.0, friction)
-        return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
-    if isinstance(cfg, FlatTerrain):
-        heights = np.zeros((cfg.y_dim, cfg.x_dim))
-    else:
-        heights = webots_uneven_heights(cfg, seed)
+
+def build_plane(root: mjcf.RootElement, cfg: PlaneTerrain, seed: int, friction: float) -> TerrainSurface:
+    """One infinite plane ``ground`` at z = 0."""
+    _add_ground_plane(root, 0.0, friction)
+    return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
+
+
+def build_flat(root: mjcf.RootElement, cfg: FlatTerrain, seed: int, friction: float) -> TerrainSurface:
+    """The uneven ground's hfield and plane with every height 0 (one contact model for flat and uneven)."""
+    return add_heightfield(root, cfg.kind, np.zeros((cfg.y_dim, cfg.x_dim)), cfg.size_x, cfg.size_y, friction)
+
+
+def build_uneven(root: mjcf.RootElement, cfg: UnevenTerrain, seed: int, friction: float) -> TerrainSurface:
+    return add_heightfield(root, cfg.kind, webots_uneven_heights(cfg, seed), cfg.size_x, cfg.size_y, friction)
+
+
+def add_heightfield(root: mjcf.RootElement, kind: str, heights: np.ndarray, size_x: float, size_y: float,
+                    friction: float) -> TerrainSurface:  # fmt: skip
+    """An hfield geom ``terrain`` holding absolute heights (rows along y from -size_y/2; size z = hmax - hmin,
+    geom at z = hmin, no post-compile step), plus the plane ``ground`` FALLBACK_DROP below hmin so that a
+    robot leaving the patch lands on ground instead of falling forever (and never touches both).
+    Public for plug-in terrains that are height grids."""
+    ny, nx = heights.shape
     hmin = float(heights.min())
     hmax = float(heights.max())
     span = hmax - hmin
@@ -343,9 +354,9 @@ def add_terrain(
     hfield = root.asset.add(
         "hfield",
         name="terrain_hfield",
-        nrow=cfg.y_dim,
-        ncol=cfg.x_dim,
-        size=[0.5 * cfg.size_x, 0.5 * cfg.size_y, span, HFIELD_BASE],
+        nrow=ny,
+        ncol=nx,
+        size=[0.5 * size_x, 0.5 * size_y, span, HFIELD_BASE],
         **hfield_kwargs,
     )
     mat = root.asset.add("material", name="terrain_mat", rgba=list(GROUND_RGBA), reflectance=0.0)
@@ -356,5 +367,5 @@ def add_terrain(
 
     frozen = np.array(heights, dtype=float)
     frozen.setflags(write=False)
-    start = float(_triangulated(frozen, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
-    return TerrainSurface(cfg.kind, frozen, float(cfg.size_x), float(cfg.size_y), hmin - FALLBACK_DROP, start)
+    start = float(_triangulated(frozen, size_x, size_y, np.array(0.0), np.array(0.0)))
+    return TerrainSurface(kind, frozen, float(size_x), float(size_y), hmin - FALLBACK_DROP, start)

@@ -107,7 +107,7 @@ Part = Static | Temporal | RecordingName | Property
 
 
 def terrain_label(cfg: RunConfig) -> str:
-    return cfg.terrain.kind if cfg.terrain.kind != "uneven" else f"{cfg.terrain.kind} {cfg.terrain.height:.2f} m"
+    return cfg.terrain.label()
 
 
 def recording_name(cfg: RunConfig, experiment: str) -> str:

@@ -21,6 +21,7 @@ from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import hip_offsets
 from repro.model.terrain import TerrainSurface, add_terrain
+from repro.registry import terrains
 from repro.record.robot import ROBOT, TRUNK, TRUNK_POSE, RobotModel, rotate
 from repro.record.series import LEG_RGB, Frame, Static, Temporal
 
@@ -60,7 +61,7 @@ _TERRAINS: OrderedDict[str, TerrainSurface] = OrderedDict()  # the last few grou
 def terrain_surface(cfg: RunConfig, terrain: TerrainSurface | None = None) -> TerrainSurface:
     """The episode's ground (`terrain`, else built as the scene builds it, into a throwaway MJCF root:
     nothing is compiled)."""
-    seed = 0 if cfg.terrain.kind == "flat" else cfg.terrain_seed  # flat ground has no seed
+    seed = cfg.terrain_seed if terrains.get(cfg.terrain.kind).seeded else 0  # unseeded ground: one per config
     key = f"{cfg.terrain.model_dump_json()}/{seed}"
     if key not in _TERRAINS:
         if terrain is None:

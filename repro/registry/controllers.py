@@ -32,7 +32,7 @@ ENTRY_POINT_GROUP = "repro.controllers"
 # Colours and markers for controllers that do not choose their own (plug-ins), in order of first use.
 FALLBACK_COLORS = ("#7b3294", "#c51b7d", "#8c510a", "#01665e", "#762a83", "#b35806")
 FALLBACK_MARKERS = ("D", "v", "P", "X", "*", "h")
-_PLUGIN = re.compile(r"^(?P<module>[^:]+):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$")
+PLUGIN_NAME = re.compile(r"^(?P<module>[^:]+):(?P<attr>[A-Za-z_][A-Za-z0-9_]*)$")
 
 
 class ControllerError(ValueError):
@@ -53,7 +53,7 @@ class ControllerSpec:
     @property
     def cls(self) -> type:
         """The controller class (imported on first use: the schema validates names without it)."""
-        return _import(self.target, self.name)
+        return import_target(self.target, self.name)
 
 
 # The paper's three controllers (Sec. 5), in the order every table and figure shows them.
@@ -107,9 +107,9 @@ def get(name: str) -> ControllerSpec:
         return _REGISTRY[name]
     target = _entry_points().get(name)
     if target is not None:
-        return register(_import(target, name), name=name)
-    if _PLUGIN.match(name):
-        return register(_import(name, name), name=name)
+        return register(import_target(target, name), name=name)
+    if PLUGIN_NAME.match(name):
+        return register(import_target(name, name), name=name)
     known = ", ".join(names())
     raise ControllerError(f"unknown controller '{name}' (known: {known}; or a plug-in 'module:Class' / 'file.py:Class')")
 
@@ -129,10 +129,10 @@ def _entry_points() -> dict[str, str]:
 _CLASSES: dict[str, type] = {}
 
 
-def _import(target: str, name: str) -> type:
+def import_target(target: str, name: str) -> type:
     if target in _CLASSES:
         return _CLASSES[target]
-    m = _PLUGIN.match(target)
+    m = PLUGIN_NAME.match(target)
     if m is None:
         raise ControllerError(f"controller '{name}': '{target}' is not 'module:Class' or 'file.py:Class'")
     module_name, attr = m["module"], m["attr"]

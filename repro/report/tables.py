@@ -10,6 +10,7 @@ import pandas as pd
 
 from repro.metrics.summary import METRICS as REGISTRY
 from repro.report.claims import NO_DATA_VERDICT, CheckResult, ClaimResult, check_row, claims_frame
+from repro.registry import terrains
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.stats import Estimate, bootstrap_ci, metric_values, modes_label
 
@@ -58,17 +59,19 @@ def _falls(g: pd.DataFrame) -> str:
 
 
 def _terrain_groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """flat, then uneven per height, each labelled."""
+    """One group per ground: flat first, then every other kind in the registry's order (a plug-in kind
+    after them), split by height where the kind has one; labelled as UnevenTerrain.label does."""
     out = []
     if "terrain_kind" not in df.columns:
         return out
-    flat = df[df.terrain_kind == "flat"]
-    if len(flat):
-        out.append(("flat", flat))
-    uneven = df[df.terrain_kind == "uneven"]
-    heights = uneven.terrain_height.dropna().unique() if "terrain_height" in uneven.columns else []  # flat-only store
-    for h in sorted(heights):
-        out.append((f"uneven {h:.2f} m", uneven[(uneven.terrain_height - h).abs() < 1e-9]))
+    present = list(dict.fromkeys(df.terrain_kind))
+    for kind in [k for k in terrains.kinds() if k in present] + [k for k in present if k not in terrains.kinds()]:
+        g = df[df.terrain_kind == kind]
+        heights = g.terrain_height.dropna().unique() if "terrain_height" in g.columns else []
+        if len(heights) == 0:
+            out.append((kind, g))
+        for h in sorted(heights):
+            out.append((f"{kind} {h:.2f} m", g[(g.terrain_height - h).abs() < 1e-9]))
     return out
 
 
