@@ -1,26 +1,50 @@
 """The optional C part: the control step (repro/control/_native.c). Everything else is in pyproject.toml.
 
 `optional=True`: without a C compiler the install still succeeds and runs use the Python references
-(`repro bench` and the run summaries say which control step ran)."""
+(`repro bench` and the run summaries say which control step ran; the test suite fails, as the README
+promises the extension). The header the C source includes (the parameter struct, its parser, the shared
+constants) is generated from repro/control/native_table.py, and the build carries the hash of what it
+was built from (native_table.source_hash), so that a stale build is refused at import.
+"""
+
+import importlib.util
+from pathlib import Path
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-# No fused multiply-add and no fast-math: the C step must round exactly as the Python reference.
-STRICT_FP = {"msvc": ["/O2", "/fp:precise"], "unix": ["-O2", "-ffp-contract=off", "-fno-fast-math", "-std=c11"]}
+ROOT = Path(__file__).resolve().parent
+TABLE_FILE = ROOT / "repro" / "control" / "native_table.py"
+
+
+def _table():
+    """repro/control/native_table.py, loaded by path: the build environment has no numpy to import repro with."""
+    spec = importlib.util.spec_from_file_location("_repro_native_table", TABLE_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 class StrictBuildExt(build_ext):
     def build_extensions(self) -> None:
-        args = STRICT_FP.get(self.compiler.compiler_type, STRICT_FP["unix"])
+        table = _table()
+        args = table.STRICT_FP.get(self.compiler.compiler_type, table.STRICT_FP["unix"])
+        generated = table.write_header(Path(self.build_temp) / "repro_native_generated")
         for ext in self.extensions:
             ext.extra_compile_args = args
+            ext.include_dirs.append(str(generated.parent))
+            ext.define_macros.append(("NATIVE_SOURCE_HASH", f'"{table.source_hash()}"'))
         super().build_extensions()
 
 
 setup(
     ext_modules=[
-        Extension("repro.control._native", ["repro/control/_native.c"], optional=True),
+        Extension(
+            "repro.control._native",
+            ["repro/control/_native.c"],
+            depends=["repro/control/native_table.py", "setup.py"],  # rebuild when the table or flags change
+            optional=True,
+        ),
     ],
     cmdclass={"build_ext": StrictBuildExt},
 )

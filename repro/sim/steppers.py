@@ -1,22 +1,26 @@
 """One control step of the episode loop: observe, control, write ctrl, record, test for a fall.
 
-Two implementations with bit-identical results (tests/test_native.py runs whole episodes on both):
+Two implementations with bit-identical results (tests/test_native.py runs whole episodes on both,
+tests/test_native_kernels.py each C kernel against its Python reference):
 - `PythonStep`, the reference: `observe` (the ideal IMU and encoders), the controllers of
   repro.control, the fall test;
 - `NativeStep`: the same step in C (repro/control/_native.c), ~50x cheaper; it hands a step back
-  to the Python reference where the stance solve needs least squares (pace, or Q singular), and is
-  not used with sensor noise (the noise is drawn by numpy's generator in Python) or with
-  gait.stance_on_contact (`python_only`).
+  to the Python reference where the stance solve needs least squares (pace, or Q singular).
 
-Both write row k of a preallocated `StepLog` and return FELL or OK. `REPRO_BACKEND=python|native`
-forces one (default `auto`: native where it is built and applies).
+The C step has a kernel for the policy classes in `NATIVE_SWING` / `NATIVE_STANCE` (exact classes: a
+subclass may change what a step does). A controller with any other policy, sensor noise (drawn by
+numpy's generator in Python), gait.stance_on_contact, or an extension that is missing or stale (built
+from other sources than those beside it: native_table.source_hash) run on the Python step, and the
+step says why (`Step.reason`). Both write row k of a preallocated `StepLog` and return FELL or OK.
+`REPRO_BACKEND=python|native` forces one (default `auto`: native where it is built and applies;
+`native` where it does not apply is an error).
 """
 
 from __future__ import annotations
 
 import math
 import os
-from typing import Protocol
+from typing import Any, Callable, Protocol
 
 import mujoco
 import numpy as np
@@ -25,16 +29,30 @@ from repro.config.schema import NoiseConfig, RunConfig
 from repro.control.controllers import (
     CycloidSwing, FixedSwing, GaitController, Observation, PlannedStance, VirtualModelStance,
 )  # fmt: skip
+from repro.control import native_table as table
 from repro.model.terrain import TerrainSurface
 from repro.sim.physics import QuadrupedPhysics, quat_to_rpy
 from repro.sim.timeseries import N_CONTROL, StepLog, control_row
 
-try:
-    from repro.control import _native
-except ImportError:  # no C compiler at install time: the Python reference runs
-    _native = None
 
-OK, FELL, PYTHON = 0, 1, 2  # the C step's return codes
+
+def _load_native() -> tuple[Any, str]:
+    """The extension if it is built from the sources beside it, else None and why not."""
+    try:
+        from repro.control import _native
+    except ImportError:  # no C compiler at install time: the Python reference runs
+        return None, "repro.control._native is not built (reinstall with a C compiler)"
+    built = getattr(_native, "SOURCE_HASH", None)
+    if not table.SOURCE.exists():  # an installed wheel without the C source: nothing to compare with
+        return _native, ""
+    if built != (expected := table.source_hash()):
+        return None, (f"repro.control._native is stale (built from {built or 'unhashed sources'}, the sources are "
+                      f"{expected}; rebuild: python setup.py build_ext --inplace)")  # fmt: skip
+    return _native, ""
+
+
+_native, NATIVE_UNAVAILABLE = _load_native()
+OK, FELL, PYTHON = (table.STEP_CODES[k] for k in ("STEP_OK", "STEP_FELL", "STEP_PYTHON"))
 BACKENDS = ("auto", "native", "python")
 UNSTABLE = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -45,7 +63,8 @@ UNSTABLE = (
 
 
 class Step(Protocol):
-    backend: str
+    backend: str  # "native" | "python": which step runs
+    reason: str  # why the Python step runs where the C step was wanted ("" otherwise)
 
     def __call__(self, k: int) -> int:
         """Control step k: set ctrl, record row k, return FELL if the robot has fallen, else OK."""
@@ -94,12 +113,41 @@ def is_noisy(noise: NoiseConfig) -> bool:
     return bool(noise.imu_angle_deg or noise.gyro_rad_s or noise.encoder_rad)
 
 
-def python_only(cfg: RunConfig) -> str | None:
-    """Why a run needs the Python step (features the C step does not have), or None."""
+# The C step's kernels, by exact policy class: (kind id of native_table, the parameters it reads).
+Kernel = tuple[int, Callable[[Any], dict[str, Any]]]
+NATIVE_SWING: dict[type, Kernel] = {
+    CycloidSwing: (table.SWING_KINDS["SWING_CYCLOID"],
+                   lambda s: {"so": s.so, "ho": s.ho, "ty": s.ty, "mu": s.mu, "blend": int(bool(s.blend)),
+                              "swing_kp": s.kp, "swing_kd": s.kd}),
+    FixedSwing: (table.SWING_KINDS["SWING_FIXED"],
+                 lambda s: {"fixed_foot": s.foot, "fixed_q": [v for q in s.q_des for v in q],
+                            "swing_kp": s.kp, "swing_kd": s.kd}),
+}  # fmt: skip
+NATIVE_STANCE: dict[type, Kernel] = {
+    VirtualModelStance: (table.STANCE_KINDS["STANCE_VMC"],
+                         lambda s: {"k_vx": s.gains.k_vx, "k_h": s.gains.k_h, "k_vz": s.gains.k_vz,
+                                    "k_phi_x": s.gains.k_phi_x, "k_omega_x": s.gains.k_omega_x,
+                                    "k_psi_y": s.gains.k_psi_y, "k_omega_y": s.gains.k_omega_y,
+                                    "k_omega_z": s.gains.k_omega_z, "mass": s.mass, "v_xd": s.v_xd, "h_d": s.h_d}),
+    PlannedStance: (table.STANCE_KINDS["STANCE_PLANNED"],
+                    lambda s: {"so": s.so, "t_st": s.t_st, "stance_kp": s.kp, "stance_kd": s.kd}),
+}  # fmt: skip
+
+
+def missing_kernels(controller: GaitController) -> list[str]:
+    """The controller's policy classes that have no C kernel."""
+    parts = ((controller.swing, NATIVE_SWING), (controller.stance, NATIVE_STANCE))
+    return [type(policy).__name__ for policy, kernels in parts if type(policy) not in kernels]
+
+
+def python_only(cfg: RunConfig, controller: GaitController | None = None) -> str | None:
+    """Why a run needs the Python step (what the C step does not have), or None."""
     if is_noisy(cfg.noise):
         return "sensor noise (noise.*)"
     if cfg.gait.stance_on_contact:
         return "gait.stance_on_contact"
+    if controller is not None and (missing := missing_kernels(controller)):
+        return f"controller {cfg.controller.name} has no native kernel ({', '.join(missing)})"
     return None
 
 
@@ -107,7 +155,8 @@ class PythonStep:
     backend = "python"
 
     def __init__(self, cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface,
-                 controller: GaitController, rng: np.random.Generator, log: StepLog):  # fmt: skip
+                 controller: GaitController, rng: np.random.Generator, log: StepLog, reason: str = ""):  # fmt: skip
+        self.reason = reason
         self.controller, self.rng, self.log = controller, rng, log
         self.fell = FallTest(cfg, terrain)
         self.d = physics.data.ptr
@@ -141,6 +190,7 @@ class NativeStep:
     """The C step, sharing the controller's state with a `PythonStep` it hands the odd step to."""
 
     backend = "native"
+    reason = ""
 
     def __init__(self, cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface,
                  controller: GaitController, rng: np.random.Generator, log: StepLog):  # fmt: skip
@@ -158,11 +208,12 @@ class NativeStep:
         code = self._step(self.ctx, k)
         if code == PYTHON:
             swing = self.controller.swing
-            if isinstance(swing, CycloidSwing):
+            cycloid = type(swing) is CycloidSwing  # the one kernel with state (NATIVE_SWING)
+            if cycloid:
                 swing.liftoff_offset = self.state[0:4].tolist()
                 swing.was_swing = [bool(s) for s in self.state[4:8]]
             code = self.reference(k)
-            if isinstance(swing, CycloidSwing):
+            if cycloid:
                 self.state[:] = [*swing.liftoff_offset, *map(float, swing.was_swing)]
         return code
 
@@ -175,18 +226,18 @@ def make_step(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface
     backend = backend or os.environ.get("REPRO_BACKEND", "auto")
     if backend not in BACKENDS:
         raise ValueError(f"REPRO_BACKEND={backend!r}: must be one of {', '.join(BACKENDS)}")
-    needs_python = python_only(cfg)
-    if backend == "native":
-        if _native is None:
-            raise RuntimeError("REPRO_BACKEND=native, but repro.control._native is not built (reinstall with a C compiler)")
-        if needs_python:
-            raise RuntimeError(f"REPRO_BACKEND=native does not support {needs_python}; use auto or python")
-    if backend == "python" or _native is None or needs_python:
+    if backend == "python":
         return PythonStep(cfg, physics, terrain, controller, rng, log)
+    reason = NATIVE_UNAVAILABLE or python_only(cfg, controller)
+    if reason and backend == "native":
+        raise RuntimeError(f"REPRO_BACKEND=native: {reason}; use auto or python")
+    if reason:
+        return PythonStep(cfg, physics, terrain, controller, rng, log, reason)
     return NativeStep(cfg, physics, terrain, controller, rng, log)
 
 
 def native_available() -> bool:
+    """The extension is built and not stale (NATIVE_UNAVAILABLE says why not)."""
     return _native is not None
 
 
@@ -198,20 +249,26 @@ def _heights(terrain: TerrainSurface) -> np.ndarray:
 
 def _params(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface, controller: GaitController,
             d: mujoco.MjData, log: StepLog, state: np.ndarray, heights: np.ndarray, number: np.ndarray) -> dict:  # fmt: skip
-    """Everything the C step reads, taken from the Python objects it mirrors (one source of truth)."""
-    leg, gait, swing, stance = controller.leg, controller.gait, controller.swing, controller.stance
+    """Everything the C step reads (native_table.FIELDS, exactly), from the Python objects it mirrors."""
+    leg, gait = controller.leg, controller.gait
     fall = FallTest(cfg, terrain)
     m = physics.model.ptr
     for name in ("qpos", "qvel", "sensordata", "ctrl"):
         arr = getattr(d, name)
         assert arr.dtype == np.float64 and arr.flags.c_contiguous, name
     assert number.dtype == np.int32 and number.strides[0] % 4 == 0
+    assert log.buffer.shape[1] == m.nq + m.nv + m.nsensordata + N_CONTROL and log.buffer.flags.c_contiguous
+    assert len(UNSTABLE) <= table.MAX_UNSTABLE
+    flat = terrain.heights is None
+    swing_kind, swing_params = NATIVE_SWING[type(controller.swing)]
+    stance_kind, stance_params = NATIVE_STANCE[type(controller.stance)]
     p: dict = {
         "qpos": d.qpos.ctypes.data, "qvel": d.qvel.ctypes.data, "sensordata": d.sensordata.ctypes.data,
         "ctrl": d.ctrl.ctypes.data, "log": log.buffer.ctypes.data, "state": state.ctypes.data,
         "heights": heights.ctypes.data, "warning_number": number.ctypes.data,
-        "warning_stride": number.strides[0] // 4, "unstable": [int(u) for u in UNSTABLE], "n_unstable": len(UNSTABLE),
-        "nq": m.nq, "nv": m.nv, "nsensor": m.nsensordata, "n_rows": log.buffer.shape[0],
+        "warning_stride": number.strides[0] // 4,
+        "unstable": [int(u) for u in UNSTABLE] + [-1] * (table.MAX_UNSTABLE - len(UNSTABLE)), "n_unstable": len(UNSTABLE),
+        "nq": m.nq, "nv": m.nv, "nsensor": m.nsensordata, "row": log.buffer.shape[1], "n_rows": log.buffer.shape[0],
         "qpos_idx": physics.ids.qpos.tolist(), "dof_idx": physics.ids.dof.tolist(),
         "dt_ctrl": cfg.physics.substeps * cfg.physics.timestep,
         "cycle": gait.cycle, "swing_fraction": gait.swing_fraction, "offsets": gait.offsets,
@@ -219,35 +276,14 @@ def _params(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface, 
         "hips": [v for hip in leg.hips for v in hip],
         "max_roll": fall.max_roll, "max_pitch": fall.max_pitch, "min_height": fall.min_height,
         "plane_height": terrain.plane_height,
-        "size_x": terrain.size_x if terrain.heights is not None else 0.0,
-        "size_y": terrain.size_y if terrain.heights is not None else 0.0,
-        "nrow": 0 if terrain.heights is None else heights.shape[0],
-        "ncol": 0 if terrain.heights is None else heights.shape[1],
+        "size_x": 0.0 if flat else terrain.size_x, "size_y": 0.0 if flat else terrain.size_y,
+        "nrow": 0 if flat else heights.shape[0], "ncol": 0 if flat else heights.shape[1],
+        **table.POLICY_DEFAULTS, "swing_kind": swing_kind, "stance_kind": stance_kind,
     }  # fmt: skip
-    assert log.buffer.shape[1] == m.nq + m.nv + m.nsensordata + N_CONTROL and log.buffer.flags.c_contiguous
-    # Policies: the C step knows the registered ones; anything else is a programming error here.
-    zeros = {"so": 0.0, "ho": 0.0, "ty": 1.0, "mu": 0.0, "swing_kp": 0.0, "swing_kd": 0.0, "blend": 0,
-             "fixed_foot": (0.0, 0.0), "fixed_q": [0.0] * 8, "t_st": 1.0, "stance_kp": 0.0, "stance_kd": 0.0,
-             "k_vx": 0.0, "k_h": 0.0, "k_vz": 0.0, "k_phi_x": 0.0, "k_omega_x": 0.0, "k_psi_y": 0.0,
-             "k_omega_y": 0.0, "k_omega_z": 0.0, "mass": 0.0, "v_xd": 0.0, "h_d": 0.0}  # fmt: skip
-    p.update(zeros)
-    if isinstance(swing, CycloidSwing):
-        p.update(swing_kind=0, so=swing.so, ho=swing.ho, ty=swing.ty, mu=swing.mu, blend=int(bool(swing.blend)),
-                 swing_kp=swing.kp, swing_kd=swing.kd)  # fmt: skip
-    elif isinstance(swing, FixedSwing):
-        p.update(swing_kind=1, fixed_foot=swing.foot, fixed_q=[v for q in swing.q_des for v in q],
-                 swing_kp=swing.kp, swing_kd=swing.kd)  # fmt: skip
-    else:
-        raise TypeError(f"no native step for swing policy {type(swing).__name__}")
-    if isinstance(stance, PlannedStance):
-        p.update(stance_kind=1, so=stance.so, t_st=stance.t_st, stance_kp=stance.kp, stance_kd=stance.kd)
-    elif isinstance(stance, VirtualModelStance):
-        g = stance.gains
-        p.update(stance_kind=0, k_vx=g.k_vx, k_h=g.k_h, k_vz=g.k_vz, k_phi_x=g.k_phi_x, k_omega_x=g.k_omega_x,
-                 k_psi_y=g.k_psi_y, k_omega_y=g.k_omega_y, k_omega_z=g.k_omega_z, mass=stance.mass,
-                 v_xd=stance.v_xd, h_d=stance.h_d)  # fmt: skip
-    else:
-        raise TypeError(f"no native step for stance policy {type(stance).__name__}")
+    p.update(swing_params(controller.swing))
+    p.update(stance_params(controller.stance))
+    if set(p) != table.NAMES:  # the C parser reads exactly the table; so must this dict
+        raise AssertionError(f"native parameters differ from native_table.FIELDS: {sorted(set(p) ^ table.NAMES)}")
     return p
 
 
