@@ -12,9 +12,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from repro.config.schema import GaitConfig
+from repro.control import native_table
 
 LEG_NAMES = ("LF", "RF", "LH", "RH")
-EPS = (1.0, 1.0, -1.0, -1.0)  # eq. 10: +1 front, -1 hind
+EPS = native_table.EPS  # eq. 10: +1 front, -1 hind (shared with the C step)
 SIDE = (1.0, -1.0, 1.0, -1.0)  # +y left, -y right
 PAIRS = {"trot": ((0, 3), (1, 2)), "pace": ((0, 2), (1, 3))}
 

@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from repro.control.native_table import DAMPING  # shared with the C step
+
 HALF_PI = 0.5 * math.pi
 
 
@@ -65,7 +67,7 @@ def inverse(x: float, z: float, l1: float, l2: float, eps: float, theta_h: float
 
 
 def damped_inverse_velocity(
-    jac: tuple[float, float, float, float], dx: float, dz: float, damping: float = 1e-3
+    jac: tuple[float, float, float, float], dx: float, dz: float, damping: float = DAMPING
 ) -> tuple[float, float]:
     """dq = J^T (J J^T + lambda^2 I)^-1 dp: the exact J^-1 dp away from the straight-leg singularity,
     bounded at it (eqs. 6-9 clip D there, so a plan may ask for a straight leg)."""

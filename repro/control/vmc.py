@@ -13,8 +13,8 @@ from typing import Sequence
 import numpy as np
 
 from repro.config.schema import VMCGains
+from repro.control.native_table import G, SINGULAR_TOL  # shared with the C step
 
-G = 9.81
 Vec3 = tuple[float, float, float]
 _E_H = np.diag([1.0, -1.0, 1.0])
 
@@ -72,7 +72,7 @@ def det_q_closed_form(p_u: Sequence[float], p_v: Sequence[float]) -> float:
     return 2.0 * (p_u[1] - p_v[1]) * (p_u[2] * p_v[0] - p_v[2] * p_u[0])
 
 
-def solve_pair(rhs: Sequence[float], p_u: Vec3, p_v: Vec3, singular_tol: float = 1e-6) -> tuple[Vec3, Vec3] | None:
+def solve_pair(rhs: Sequence[float], p_u: Vec3, p_v: Vec3, singular_tol: float = SINGULAR_TOL) -> tuple[Vec3, Vec3] | None:
     """f = Q^-1 F (eq. 16) by elimination, for the loop (no 6x6 solve).
 
     Rows 1-3 give f_v = (F1 - a, b - F2, F3 - c) with (a, b, c) = f_u; rows 4-6 then leave
