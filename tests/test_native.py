@@ -3,7 +3,8 @@
 Whole episodes run on both backends must give equal timeseries (every column, NaNs in the same
 places), the same status and the same fall/divergence reason: over every registered controller on
 flat and uneven ground, the pace gait (whose singular Q hands every step back to Python), a foot
-that falls and a timestep that diverges.
+that falls and a timestep that diverges. Not skipped without the extension: the README promises it
+(tests/test_native_kernels.py says why it is missing or stale).
 """
 
 import pytest
@@ -13,7 +14,11 @@ from repro.control.controllers import CONTROLLERS
 from repro.sim import steppers
 from repro.sim.episode import run_episode
 
-needs_native = pytest.mark.skipif(not steppers.native_available(), reason="repro.control._native not built")
+
+@pytest.fixture(autouse=True)
+def needs_native():
+    assert steppers.native_available(), steppers.NATIVE_UNAVAILABLE
+
 
 SHORT = {"duration": 1.5, "stats_start": 0.5}
 
@@ -30,7 +35,6 @@ def _assert_same(a, b) -> None:
     assert a.timeseries.equals(b.timeseries)  # exact: equal floats, NaN where NaN
 
 
-@needs_native
 @pytest.mark.parametrize("terrain", ["flat", "uneven"])
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 def test_every_controller_is_bit_identical(name, terrain):
@@ -39,7 +43,6 @@ def test_every_controller_is_bit_identical(name, terrain):
     _assert_same(a, b)
 
 
-@needs_native
 def test_options_the_c_step_reads_are_bit_identical():
     """Stop time, no lift-off blending, another speed and mass model, friction: each parameter is read."""
     a, b = _both({"swing": {"mu": 0.1, "liftoff_blend": False}, "physics": {"friction": 0.8},
@@ -47,20 +50,17 @@ def test_options_the_c_step_reads_are_bit_identical():
     _assert_same(a, b)
 
 
-@needs_native
 def test_pace_falls_back_to_python_and_stays_identical():
     a, b = _both({"gait": {"name": "pace"}})
     _assert_same(a, b)
 
 
-@needs_native
 def test_a_fall_is_the_same_step_and_reason():
     a, b = _both({"duration": 8.0, "robot": {"foot": {"shape": "sphere", "radius": 0.03}}})
     assert a.status == "fell"
     _assert_same(a, b)
 
 
-@needs_native
 def test_divergence_is_detected_at_the_same_step():
     a, b = _both({"robot": {"torque_limit": 1e12}, "controller": {"swing_pd": {"kp": 1e10, "kd": 1e8}}})
     assert a.status == "diverged"
@@ -70,9 +70,8 @@ def test_divergence_is_detected_at_the_same_step():
 def test_noise_runs_on_the_python_reference():
     cfg = RunConfig.model_validate(SHORT | {"noise": {"imu_angle_deg": 0.5}})
     assert run_episode(cfg).backend == "python"
-    if steppers.native_available():
-        with pytest.raises(RuntimeError, match="noise"):
-            run_episode(cfg, backend="native")
+    with pytest.raises(RuntimeError, match="noise"):
+        run_episode(cfg, backend="native")
 
 
 def test_an_unknown_backend_is_a_clear_error(monkeypatch):

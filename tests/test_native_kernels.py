@@ -1,0 +1,160 @@
+"""Each kernel of the C step (repro/control/_native.c) against its Python reference, bit for bit, on
+random inputs and on the edges where the code branches (clips, stop segments, singular Q, the
+heightfield's triangle diagonal). Not skipped when the extension is missing: the README promises it,
+so a build that failed is a failing test (the first one says why).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from repro.control import kinematics as kin
+from repro.control import native_table, swing, vmc
+from repro.model.terrain import TerrainSurface
+from repro.sim import steppers
+from repro.sim.physics import quat_to_rpy
+
+N = 3000  # random inputs per kernel
+
+
+def test_the_extension_is_built_from_these_sources():
+    assert steppers.native_available(), steppers.NATIVE_UNAVAILABLE
+    assert steppers._native.SOURCE_HASH == native_table.source_hash()
+
+
+@pytest.fixture(scope="module")
+def c():
+    assert steppers.native_available(), steppers.NATIVE_UNAVAILABLE
+    return steppers._native
+
+
+def bits(values) -> tuple:
+    """Floats as their bit patterns: equal means the same double (NaN and -0.0 included)."""
+    if values is None:
+        return (None,)
+    if isinstance(values, float):
+        values = (values,)
+    out = []
+    for v in values:
+        out.extend(bits(v) if isinstance(v, tuple) else [struct.pack("<d", v)])
+    return tuple(out)
+
+
+def assert_same(c_fn, py_fn, inputs) -> None:
+    for args in inputs:
+        args = [float(a) for a in args]
+        got, want = c_fn(*args), py_fn(*args)
+        assert bits(got) == bits(want), (c_fn.__name__, args, got, want)
+
+
+@pytest.fixture()
+def rng():
+    return np.random.default_rng(19)
+
+
+def test_python_modulo(c, rng):
+    xs = [*rng.uniform(-5, 5, N), *rng.normal(0, 1e-18, 50), -0.0, 0.0, -1.0, 1.0, 3.0, -2.5, 1 - 2**-53, -(2**-60)]
+    assert_same(c.kernel_mod1, lambda x: x % 1.0, [(x,) for x in xs])
+
+
+def test_quat_to_rpy(c, rng):
+    q = rng.normal(size=(N, 4))
+    unit = q / np.linalg.norm(q, axis=1, keepdims=True)
+    # pitch at +-90 deg (the asin clip) and slightly non-unit quaternions beyond it
+    edge = [(math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0), (math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0), (0.8, 0.1, 0.8, 0.0)]
+    assert_same(c.kernel_quat_to_rpy, lambda *w: quat_to_rpy(w), [*unit, *(1.05 * unit[:200]), *edge])
+
+
+def _legs(n: int, rng) -> np.ndarray:
+    return rng.uniform(0.05, 0.5, size=(n, 2))
+
+
+def test_forward_and_jacobian(c, rng):
+    q = rng.uniform(-math.pi, math.pi, size=(N, 2))
+    inputs = np.hstack([q, _legs(N, rng)])
+    assert_same(c.kernel_forward, kin.forward, inputs)
+    assert_same(c.kernel_jacobian, kin.jacobian, inputs)
+
+
+def test_inverse_kinematics(c, rng):
+    legs = _legs(N, rng)
+    reach = rng.uniform(0.0, 1.2, N) * legs.sum(axis=1)  # beyond 1: out of reach, the clip of D
+    angle = rng.uniform(-math.pi, math.pi, N)
+    x, z = reach * np.sin(angle), -reach * np.cos(angle)
+    eps = rng.choice([1.0, -1.0], N)
+    theta_h = eps * rng.uniform(0.0, 0.6, N)
+    keep = reach > 1e-6  # r = 0 divides by zero (Python raises)
+    inputs = np.column_stack([x, z, legs, eps, theta_h])[keep]
+    assert_same(c.kernel_inverse, kin.inverse, inputs)
+
+
+def test_damped_inverse_velocity(c, rng):
+    jac = rng.normal(size=(N, 4))
+    jac[: N // 4] *= 1e-4  # near the straight-leg singularity, where the damping dominates
+    jac[N // 4 : N // 2, 1::2] = jac[N // 4 : N // 2, 0::2]  # rank one: singular without the damping
+    dp = rng.normal(size=(N, 2))
+    assert_same(c.kernel_damped_inverse_velocity, lambda a, b, cc, d, dx, dz: kin.damped_inverse_velocity((a, b, cc, d), dx, dz),
+                np.hstack([jac, dp]))  # fmt: skip
+
+
+def test_body_from_foot_frame(c, rng):
+    inputs = np.column_stack([rng.uniform(-0.3, 0.3, N), rng.uniform(0, 0.2, N), rng.uniform(-1, 1, N), rng.uniform(0.2, 0.5, N)])
+    assert_same(c.kernel_body_from_foot_frame, kin.body_from_foot_frame, inputs)
+
+
+def test_solve_pair_including_singular_q(c, rng):
+    rhs = rng.normal(0, 50, size=(N, 6))
+    rhs[:, 1] = 0.0  # eq. 17's second row
+    feet = rng.uniform(-0.4, 0.4, size=(N, 6))
+    feet[:, 2::3] -= 0.35
+    feet[: N // 5, 4] = feet[: N // 5, 1]  # both feet share y: pace, det Q = 0
+    inputs = [*np.hstack([rhs, feet])]
+    # |det| just above and at or below the tolerance: y_u - y_v scaled so that det = dy (dz sx - sz dx) straddles it
+    for scale in (0.5, 1.0, 2.0):
+        r, p_u, p_v = rhs[0], feet[0, 0:3].copy(), feet[0, 3:6].copy()
+        dx, dz, sx, sz = p_u[0] - p_v[0], p_u[2] - p_v[2], p_u[0] + p_v[0], p_u[2] + p_v[2]
+        p_u[1] = p_v[1] + scale * native_table.SINGULAR_TOL / (dz * sx - sz * dx)
+        inputs.append(np.concatenate([r, p_u, p_v]))
+    got_none = 0
+    for row in inputs:
+        a = [float(v) for v in row]
+        got, want = c.kernel_solve_pair(*a), vmc.solve_pair(a[0:6], tuple(a[6:9]), tuple(a[9:12]))
+        assert bits(got) == bits(want), (a, got, want)
+        got_none += got is None
+    assert got_none >= N // 5  # the singular branch was exercised
+
+
+def test_swing_trajectories(c, rng):
+    ty = rng.uniform(0.1, 0.5, N)
+    mu = rng.choice([0.0, 0.05, 0.1, 0.3], N)
+    t = rng.uniform(-0.05, 1.05, N) * ty
+    # the segment boundaries exactly: T_p, T_y - T_p, T_y / 2
+    t[:300], t[300:600], t[600:900] = mu[:300] * ty[:300], ty[300:600] - mu[300:600] * ty[300:600], 0.5 * ty[600:900]
+    so, ho = rng.uniform(0.0, 0.3, N), rng.uniform(0.0, 0.15, N)
+    assert_same(c.kernel_swing_x, lambda t_, s, y, m: swing.swing_x(t_, s, y, m)[:2], np.column_stack([t, so, ty, mu]))
+    assert_same(c.kernel_swing_z, lambda t_, h, y: swing.swing_z(t_, h, y)[:2], np.column_stack([t, ho, ty]))
+
+
+def test_terrain_height(c, rng):
+    for trial in range(12):
+        nrow, ncol = (int(v) for v in rng.integers(2, 40, 2))
+        heights = np.ascontiguousarray(rng.uniform(-0.1, 0.3, size=(nrow, ncol)))
+        size_x, size_y = (float(v) for v in rng.uniform(0.5, 20.0, 2))
+        surface = TerrainSurface("uneven", heights, size_x, size_y, float(rng.uniform(-0.2, 0.2)), 0.0)
+        xy = rng.uniform(-0.6, 0.6, size=(400, 2)) * (size_x, size_y)  # also beyond the patch
+        gx, gy = rng.integers(0, ncol, 50), rng.integers(0, nrow, 50)  # grid points and the edges exactly
+        grid = np.column_stack([gx * size_x / (ncol - 1) - 0.5 * size_x, gy * size_y / (nrow - 1) - 0.5 * size_y])
+        for x, y in [*xy, *grid, (0.5 * size_x, 0.5 * size_y), (-0.5 * size_x, 0.0)]:
+            got = c.kernel_height_at(heights.ctypes.data, nrow, ncol, size_x, size_y, surface.plane_height, x, y)
+            assert bits(got) == bits(surface.height_at(float(x), float(y))), (trial, x, y)
+    flat = TerrainSurface("flat", None, 0.0, 0.0, 0.07, 0.0)
+    assert c.kernel_height_at(0, 0, 0, 0.0, 0.0, 0.07, 1.0, 2.0) == flat.height_at(1.0, 2.0)
+
+
+def test_the_kernels_test_their_argument_count(c):
+    with pytest.raises(TypeError, match="forward takes 4 numbers"):
+        c.kernel_forward(1.0, 2.0)
