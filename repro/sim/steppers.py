@@ -280,8 +280,11 @@ def _params(cfg: RunConfig, physics: QuadrupedPhysics, terrain: TerrainSurface, 
         "nrow": 0 if flat else heights.shape[0], "ncol": 0 if flat else heights.shape[1],
         **table.POLICY_DEFAULTS, "swing_kind": swing_kind, "stance_kind": stance_kind,
     }  # fmt: skip
-    p.update(swing_params(controller.swing))
-    p.update(stance_params(controller.stance))
+    swing, stance = swing_params(controller.swing), stance_params(controller.stance)
+    # a parameter both kernels read (the step length S_o) must be one value
+    assert all(swing[k] == stance[k] for k in swing.keys() & stance.keys()), sorted(swing.keys() & stance.keys())
+    p.update(swing)
+    p.update(stance)
     if set(p) != table.NAMES:  # the C parser reads exactly the table; so must this dict
         raise AssertionError(f"native parameters differ from native_table.FIELDS: {sorted(set(p) ^ table.NAMES)}")
     return p
