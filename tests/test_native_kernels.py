@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from repro.control import kinematics as kin
+from repro.config.schema import GaitConfig, VMCGains
 from repro.control import native_table, swing, vmc
+from repro.control.gait import GaitScheduler
 from repro.model.terrain import TerrainSurface
 from repro.sim import steppers
 from repro.sim.physics import quat_to_rpy
@@ -153,6 +155,34 @@ def test_terrain_height(c, rng):
             assert bits(got) == bits(surface.height_at(float(x), float(y))), (trial, x, y)
     flat = TerrainSurface("flat", None, 0.0, 0.0, 0.07, 0.0)
     assert c.kernel_height_at(0, 0, 0, 0.0, 0.0, 0.07, 1.0, 2.0) == flat.height_at(1.0, 2.0)
+
+
+def test_gait_schedule(c, rng):
+    for name in ("trot", "pace"):
+        for swing_period, duty in ((0.5, 0.5), (0.15, 0.6), (0.35, 0.3)):
+            sched = GaitScheduler(GaitConfig(name=name, swing_period=swing_period, duty_factor=duty))
+            cycle = sched.cycle
+            ts = [*rng.uniform(0, 30, 500), *(0.005 * np.arange(400)), 0.0, cycle, 0.5 * cycle, 1e9 * cycle]
+            for t in ts:
+                got = c.kernel_gait_state(float(t), sched.cycle, sched.swing_fraction, *sched.offsets)
+                want = sched(float(t))
+                assert got[1] == want.swing, (name, t)
+                assert bits(got[0] + got[2] + got[3]) == bits(want.phase + want.swing_time + want.stance_time), (name, t)
+
+
+def test_virtual_wrench_gravity_and_stance_torques(c, rng):
+    names = ("k_vx", "k_h", "k_vz", "k_phi_x", "k_omega_x", "k_psi_y", "k_omega_y", "k_omega_z")
+    for _ in range(N // 3):
+        k = rng.uniform(0, 500, 8)
+        gains = VMCGains(**dict(zip(names, (float(v) for v in k))))
+        v_x, v_z, h, roll, pitch, v_xd, h_d = (float(v) for v in rng.normal(0, 0.5, 7))
+        omega = tuple(float(v) for v in rng.normal(0, 2, 3))
+        w = c.kernel_virtual_wrench(*k, v_x, v_z, h, roll, pitch, *omega, v_xd, h_d)
+        assert bits(w) == bits(vmc.virtual_wrench(gains, v_x, v_z, h, roll, pitch, omega, v_xd, h_d))
+        mass = float(rng.uniform(1, 40))
+        assert bits(c.kernel_wrench_rhs(*w, mass, pitch)) == bits(vmc.wrench_vector(w, *vmc.gravity_term(mass, pitch)))
+        jac, f_x, f_z = tuple(float(v) for v in rng.normal(size=4)), *(float(v) for v in rng.normal(0, 100, 2))
+        assert bits(c.kernel_stance_torques(*jac, f_x, f_z)) == bits(vmc.stance_torques(jac, f_x, f_z))
 
 
 def test_the_kernels_test_their_argument_count(c):

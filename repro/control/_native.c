@@ -147,6 +147,41 @@ static inline int solve_pair(const double rhs[6], const double pu[3], const doub
     return 1;
 }
 
+/* gait.GaitScheduler: phase, in swing, swing time, stance time of each leg at time t */
+static inline void gait_state(double cyc, double frac, const double offsets[4], double t, double phase[4], int swing[4],
+                              double swing_time[4], double stance_time[4]) {
+    double cc = t / cyc;
+    for (int i = 0; i < 4; i++) {
+        phase[i] = py_mod1(cc - offsets[i]);
+        swing[i] = phase[i] < frac;
+        swing_time[i] = phase[i] * cyc;
+        stance_time[i] = (phase[i] - frac) * cyc;
+    }
+}
+
+/* vmc.virtual_wrench (eq. 23); gains: k_vx, k_h, k_vz, k_phi_x, k_omega_x, k_psi_y, k_omega_y, k_omega_z */
+static inline void virtual_wrench(const double k[8], double v_x, double v_z, double h, double roll, double pitch,
+                                  const double omega[3], double v_xd, double h_d, double wrench[5]) {
+    wrench[0] = k[0] * (v_xd - v_x);
+    wrench[1] = k[1] * (h_d - h) - k[2] * v_z;
+    wrench[2] = -k[3] * roll - k[4] * omega[0];
+    wrench[3] = -k[5] * pitch - k[6] * omega[1];
+    wrench[4] = -k[7] * omega[2];
+}
+
+/* vmc.gravity_term + vmc.wrench_vector: eq. 17's right-hand side */
+static inline void wrench_rhs(const double wrench[5], double mass, double pitch, double rhs[6]) {
+    double g_x = mass * REPRO_G * sin(pitch), g_z = -mass * REPRO_G * cos(pitch); /* eq. 21 */
+    rhs[0] = wrench[0] - g_x; rhs[1] = 0.0; rhs[2] = wrench[1] - g_z;
+    rhs[3] = wrench[2]; rhs[4] = wrench[3]; rhs[5] = wrench[4];
+}
+
+/* vmc.stance_torques: tau = -J^T f */
+static inline void stance_torques(const double j[4], double f_x, double f_z, double *t1, double *t2) {
+    *t1 = -(j[0] * f_x + j[2] * f_z);
+    *t2 = -(j[1] * f_x + j[3] * f_z);
+}
+
 static inline void pd(double *tau, const double *q, const double *dq, int i, double q0, double q1, double dq0,
                       double dq1, double kp, double kd) { /* controllers._pd */
     int j = 2 * i;
@@ -221,16 +256,11 @@ static int control_step(Ctx *c, long k) {
     for (int i = 0; i < 8; i++) { q[i] = qp[c->qpos_idx[i]]; dq[i] = qv[c->dof_idx[i]]; }
 
     /* GaitScheduler */
-    double cyc = c->cycle, frac = c->swing_fraction, cc = t / cyc;
     double phase[4], swing_time[4], stance_time[4];
     int swing[4], n_stance = 0, stance_legs[4];
-    for (int i = 0; i < 4; i++) {
-        phase[i] = py_mod1(cc - c->offsets[i]);
-        swing[i] = phase[i] < frac;
-        swing_time[i] = phase[i] * cyc;
-        stance_time[i] = (phase[i] - frac) * cyc;
+    gait_state(c->cycle, c->swing_fraction, c->offsets, t, phase, swing, swing_time, stance_time);
+    for (int i = 0; i < 4; i++)
         if (!swing[i]) stance_legs[n_stance++] = i;
-    }
 
     /* Leg.stance_height: h_b, also eq. 1's h */
     double depth = 0.0, fx[4], fz[4];
@@ -248,13 +278,10 @@ static int control_step(Ctx *c, long k) {
     /* Stance first (it has no state), so a step that needs Python leaves the state untouched. */
     if (c->stance_kind == STANCE_VMC && n_stance > 0) {
         if (n_stance != 2) return STEP_PYTHON;
-        wrench[0] = c->k_vx * (c->v_xd - v_x); /* eq. 23 */
-        wrench[1] = c->k_h * (c->h_d - h) - c->k_vz * v_z;
-        wrench[2] = -c->k_phi_x * roll - c->k_omega_x * omega[0];
-        wrench[3] = -c->k_psi_y * pitch - c->k_omega_y * omega[1];
-        wrench[4] = -c->k_omega_z * omega[2];
-        double g_x = c->mass * REPRO_G * sin(pitch), g_z = -c->mass * REPRO_G * cos(pitch); /* eq. 21 */
-        double rhs[6] = {wrench[0] - g_x, 0.0, wrench[1] - g_z, wrench[2], wrench[3], wrench[4]}; /* eq. 17 */
+        const double gains[8] = {c->k_vx, c->k_h, c->k_vz, c->k_phi_x, c->k_omega_x, c->k_psi_y, c->k_omega_y, c->k_omega_z};
+        double rhs[6];
+        virtual_wrench(gains, v_x, v_z, h, roll, pitch, omega, c->v_xd, c->h_d, wrench); /* eq. 23 */
+        wrench_rhs(wrench, c->mass, pitch, rhs); /* eqs. 17, 21 */
         int iu = stance_legs[0], iv = stance_legs[1];
         const double *hu = c->hips + 3 * iu, *hv = c->hips + 3 * iv;
         double pu[3] = {hu[0] + fx[iu], hu[1], hu[2] + fz[iu]}, pv[3] = {hv[0] + fx[iv], hv[1], hv[2] + fz[iv]};
@@ -264,8 +291,7 @@ static int control_step(Ctx *c, long k) {
             int i = stance_legs[s], j = 2 * i;
             double jac[4];
             jacobian(c->l1, c->l2, q[j], q[j + 1], jac);
-            tau[j] = -(jac[0] * f[s][0] + jac[2] * f[s][2]);
-            tau[j + 1] = -(jac[1] * f[s][0] + jac[3] * f[s][2]);
+            stance_torques(jac, f[s][0], f[s][2], &tau[j], &tau[j + 1]);
         }
     }
 
@@ -449,6 +475,34 @@ KERNEL(height_at) { /* (heights pointer, nrow, ncol, size_x, size_y, plane_heigh
     return PyFloat_FromDouble(height_at(h, (long)a[0], (long)a[1], a[2], a[3], a[4], a[5], a[6]));
 }
 
+KERNEL(gait_state) { /* (t, cycle, swing_fraction, offset x4) -> (phase 4, swing 4, swing_time 4, stance_time 4) */
+    double a[7], ph[4], st[4], tt[4];
+    int sw[4];
+    if (numbers(args, nargs, 7, "gait_state", a)) return NULL;
+    gait_state(a[1], a[2], a + 3, a[0], ph, sw, st, tt);
+    return Py_BuildValue("((dddd)(OOOO)(dddd)(dddd))", ph[0], ph[1], ph[2], ph[3], sw[0] ? Py_True : Py_False,
+                         sw[1] ? Py_True : Py_False, sw[2] ? Py_True : Py_False, sw[3] ? Py_True : Py_False, st[0],
+                         st[1], st[2], st[3], tt[0], tt[1], tt[2], tt[3]);
+}
+KERNEL(virtual_wrench) { /* (gains 8, v_x, v_z, h, roll, pitch, omega 3, v_xd, h_d) -> wrench 5 */
+    double a[18], w[5];
+    if (numbers(args, nargs, 18, "virtual_wrench", a)) return NULL;
+    virtual_wrench(a, a[8], a[9], a[10], a[11], a[12], a + 13, a[16], a[17], w);
+    return Py_BuildValue("(ddddd)", w[0], w[1], w[2], w[3], w[4]);
+}
+KERNEL(wrench_rhs) { /* (wrench 5, mass, pitch) -> eq. 17's right-hand side 6 */
+    double a[7], r[6];
+    if (numbers(args, nargs, 7, "wrench_rhs", a)) return NULL;
+    wrench_rhs(a, a[5], a[6], r);
+    return Py_BuildValue("(dddddd)", r[0], r[1], r[2], r[3], r[4], r[5]);
+}
+KERNEL(stance_torques) { /* (a, b, c, d, f_x, f_z) -> (tau1, tau2) */
+    double a[6], t1, t2;
+    if (numbers(args, nargs, 6, "stance_torques", a)) return NULL;
+    stance_torques(a, a[4], a[5], &t1, &t2);
+    return Py_BuildValue("(dd)", t1, t2);
+}
+
 #define KERNEL_ENTRY(name, doc) {"kernel_" #name, (PyCFunction)(void (*)(void))kernel_##name, METH_FASTCALL, doc}
 
 static PyMethodDef METHODS[] = {
@@ -466,6 +520,10 @@ static PyMethodDef METHODS[] = {
     KERNEL_ENTRY(swing_x, "swing.swing_x (x, dx)"),
     KERNEL_ENTRY(swing_z, "swing.swing_z (z, dz)"),
     KERNEL_ENTRY(height_at, "TerrainSurface.height_at"),
+    KERNEL_ENTRY(gait_state, "gait.GaitScheduler"),
+    KERNEL_ENTRY(virtual_wrench, "vmc.virtual_wrench"),
+    KERNEL_ENTRY(wrench_rhs, "vmc.wrench_vector(w, *vmc.gravity_term(mass, pitch))"),
+    KERNEL_ENTRY(stance_torques, "vmc.stance_torques"),
     {NULL, NULL, 0, NULL},
 };
 
