@@ -63,6 +63,21 @@ def test_a_policy_without_a_kernel_runs_on_the_python_step(monkeypatch, name, pa
         run_episode(cfg, backend="native")
 
 
+class MyController(GaitController):
+    """A changed step around the paper's policies: the C step cannot know what __call__ does now."""
+
+    def __call__(self, obs):
+        return super().__call__(obs)
+
+
+def test_a_controller_with_its_own_step_runs_on_the_python_step():
+    cfg = RunConfig.model_validate(SHORT)
+    step = _step_for(cfg, MyController(cfg, *CONTROLLERS["proposed"]))
+    assert (step.backend, step.reason) == ("python", "controller proposed has no native kernel (MyController.__call__)")
+    with pytest.raises(RuntimeError, match=r"no native kernel \(MyController.__call__\)"):
+        _step_for(cfg, MyController(cfg, *CONTROLLERS["proposed"]), "native")
+
+
 def test_a_registered_controller_runs_on_the_c_step_with_no_reason():
     cfg = RunConfig.model_validate(SHORT)
     step = _step_for(cfg, GaitController(cfg, *CONTROLLERS["proposed"]))

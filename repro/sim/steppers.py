@@ -27,8 +27,9 @@ import numpy as np
 
 from repro.config.schema import NoiseConfig, RunConfig
 from repro.control.controllers import (
-    CycloidSwing, FixedSwing, GaitController, Observation, PlannedStance, VirtualModelStance,
+    CycloidSwing, FixedSwing, GaitController, Leg, Observation, PlannedStance, VirtualModelStance,
 )  # fmt: skip
+from repro.control.gait import GaitScheduler
 from repro.control import native_table as table
 from repro.model.terrain import TerrainSurface
 from repro.sim.physics import QuadrupedPhysics, quat_to_rpy
@@ -135,9 +136,15 @@ NATIVE_STANCE: dict[type, Kernel] = {
 
 
 def missing_kernels(controller: GaitController) -> list[str]:
-    """The controller's policy classes that have no C kernel."""
+    """What of the controller the C step does not have: policy classes without a kernel, and a changed
+    step around them (the C step is GaitController.__call__ with GaitScheduler and Leg)."""
+    missing = []
+    if type(controller).__call__ is not GaitController.__call__:
+        missing.append(f"{type(controller).__name__}.__call__")
+    missing += [type(part).__name__ for part, cls in ((controller.gait, GaitScheduler), (controller.leg, Leg))
+                if type(part) is not cls]  # fmt: skip
     parts = ((controller.swing, NATIVE_SWING), (controller.stance, NATIVE_STANCE))
-    return [type(policy).__name__ for policy, kernels in parts if type(policy) not in kernels]
+    return missing + [type(policy).__name__ for policy, kernels in parts if type(policy) not in kernels]
 
 
 def python_only(cfg: RunConfig, controller: GaitController | None = None) -> str | None:
