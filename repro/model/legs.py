@@ -6,6 +6,8 @@ its leg numbering). Their kinematics (eqs. 6-10) are in repro.model.kinematics.
 
 from __future__ import annotations
 
+from repro.native_table import EPS  # eq. 10: +1 front, -1 hind (one definition, generated into the C step too)
+
+__all__ = ["EPS", "LEG_NAMES", "SIDE"]
 LEG_NAMES = ("LF", "RF", "LH", "RH")
-EPS = (1.0, 1.0, -1.0, -1.0)  # eq. 10: +1 front, -1 hind
 SIDE = (1.0, -1.0, 1.0, -1.0)  # +y left, -y right

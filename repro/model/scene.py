@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from dm_control import mjcf
 
 from repro.config.schema import RunConfig
+from repro.native_table import G
 from repro.model.robot import build_robot
 from repro.model.terrain import TerrainSurface, add_terrain
 
@@ -23,7 +24,7 @@ def build_scene(cfg: RunConfig) -> Scene:
     arena = mjcf.RootElement(model="arena")
     arena.option.timestep = cfg.physics.timestep
     arena.option.integrator = cfg.physics.integrator
-    arena.option.gravity = [0, 0, -9.81]
+    arena.option.gravity = [0, 0, -G]  # the g of the VMC gravity term (eq. 21) and the C step
     arena.visual.headlight.ambient = [0.4, 0.4, 0.4]
     arena.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     getattr(arena.visual, "global").offwidth = 1280
