@@ -12,7 +12,7 @@ import struct
 import numpy as np
 import pytest
 
-from repro.control import kinematics as kin
+from repro.model import kinematics as kin
 from repro.config.schema import GaitConfig, VMCGains
 from repro import native_table
 from repro.control import swing, vmc

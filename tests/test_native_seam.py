@@ -20,7 +20,8 @@ from repro.config.schema import RunConfig
 from repro import native_table
 from repro.control import gait, vmc
 from repro.model import kinematics
-from repro.control.controllers import CONTROLLERS, CycloidSwing, GaitController, PlannedStance, VirtualModelStance
+from repro.control.controllers import CycloidSwing, GaitController, PlannedStance, Proposed, VirtualModelStance
+from repro.registry import controllers as registry
 from repro.sim import steppers
 from repro.sim.episode import make_physics, run_episode
 from repro.sim.timeseries import StepLog
@@ -49,23 +50,25 @@ def _step_for(cfg: RunConfig, controller: GaitController, backend: str | None = 
     ("trajectory", (CycloidSwing, MyStance), "MyStance"),
     ("trajectory", (MySwing, MyStance), "MySwing, MyStance"),
 ])  # fmt: skip
-def test_a_policy_without_a_kernel_runs_on_the_python_step(monkeypatch, name, parts, missing):
+def test_a_policy_without_a_kernel_runs_on_the_python_step(name, parts, missing):
     cfg = RunConfig.model_validate(SHORT | {"controller": {"name": name}, "terrain": "uneven"})
     reference = run_episode(cfg, backend="python")  # the registered controller, on the Python step
     assert steppers.native_available(), steppers.NATIVE_UNAVAILABLE
-    monkeypatch.setitem(CONTROLLERS, name, parts)
+    plugin = f"seam-{name}-{'-'.join(p.__name__ for p in parts)}"
+    registry.register(type(plugin, (GaitController,), {"swing_policy": parts[0], "stance_policy": parts[1]}), name=plugin)
+    cfg = cfg.model_copy(update={"controller": cfg.controller.model_copy(update={"name": plugin})})
 
-    step = _step_for(cfg, GaitController(cfg, *parts))
-    assert (step.backend, step.reason) == ("python", f"controller {name} has no native kernel ({missing})")
+    step = _step_for(cfg, registry.get(plugin).cls(cfg))
+    assert (step.backend, step.reason) == ("python", f"controller {plugin} has no native kernel ({missing})")
     plugged = run_episode(cfg)  # auto
     assert plugged.backend == "python"
     assert plugged.status == reference.status == "ok"
     assert plugged.timeseries.equals(reference.timeseries)
-    with pytest.raises(RuntimeError, match=f"REPRO_BACKEND=native: controller {name} has no native kernel"):
+    with pytest.raises(RuntimeError, match=f"REPRO_BACKEND=native: controller {plugin} has no native kernel"):
         run_episode(cfg, backend="native")
 
 
-class MyController(GaitController):
+class MyController(Proposed):
     """A changed step around the paper's policies: the C step cannot know what __call__ does now."""
 
     def __call__(self, obs):
@@ -74,20 +77,20 @@ class MyController(GaitController):
 
 def test_a_controller_with_its_own_step_runs_on_the_python_step():
     cfg = RunConfig.model_validate(SHORT)
-    step = _step_for(cfg, MyController(cfg, *CONTROLLERS["proposed"]))
+    step = _step_for(cfg, MyController(cfg))
     assert (step.backend, step.reason) == ("python", "controller proposed has no native kernel (MyController.__call__)")
     with pytest.raises(RuntimeError, match=r"no native kernel \(MyController.__call__\)"):
-        _step_for(cfg, MyController(cfg, *CONTROLLERS["proposed"]), "native")
+        _step_for(cfg, MyController(cfg), "native")
 
 
 def test_a_registered_controller_runs_on_the_c_step_with_no_reason():
     cfg = RunConfig.model_validate(SHORT)
-    step = _step_for(cfg, GaitController(cfg, *CONTROLLERS["proposed"]))
+    step = _step_for(cfg, Proposed(cfg))
     assert (step.backend, step.reason) == ("native", "")
-    forced = _step_for(cfg, GaitController(cfg, *CONTROLLERS["proposed"]), "python")
+    forced = _step_for(cfg, Proposed(cfg), "python")
     assert (forced.backend, forced.reason) == ("python", "")  # asked for: no fallback to explain
     noisy = RunConfig.model_validate(SHORT | {"noise": {"gyro_rad_s": 0.01}})
-    assert _step_for(noisy, GaitController(noisy, *CONTROLLERS["proposed"])).reason == "sensor noise (noise.*)"
+    assert _step_for(noisy, Proposed(noisy)).reason == "sensor noise (noise.*)"
 
 
 def test_a_stale_build_is_refused(monkeypatch, tmp_path):
@@ -101,7 +104,7 @@ def test_a_stale_build_is_refused(monkeypatch, tmp_path):
     monkeypatch.setattr(steppers, "_native", None)
     monkeypatch.setattr(steppers, "NATIVE_UNAVAILABLE", reason)
     cfg = RunConfig.model_validate(SHORT)
-    step = _step_for(cfg, GaitController(cfg, *CONTROLLERS["proposed"]))
+    step = _step_for(cfg, Proposed(cfg))
     assert (step.backend, step.reason) == ("python", reason)
     with pytest.raises(RuntimeError, match="REPRO_BACKEND=native: repro.control._native is stale"):
         run_episode(cfg, backend="native")
@@ -121,7 +124,7 @@ def test_the_params_dict_is_exactly_the_table(monkeypatch):
     kind, params = steppers.NATIVE_SWING[CycloidSwing]
     monkeypatch.setitem(steppers.NATIVE_SWING, CycloidSwing, (kind, lambda s: params(s) | {"swing_ki": 1.0}))
     with pytest.raises(AssertionError, match="swing_ki"):
-        _step_for(cfg, GaitController(cfg, *CONTROLLERS["proposed"]))
+        _step_for(cfg, Proposed(cfg))
 
 
 def test_the_generated_parser_refuses_a_dict_not_of_the_table():

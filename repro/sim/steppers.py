@@ -138,6 +138,8 @@ NATIVE_STANCE: dict[type, Kernel] = {
 def missing_kernels(controller: GaitController) -> list[str]:
     """What of the controller the C step does not have: policy classes without a kernel, and a changed
     step around them (the C step is GaitController.__call__ with GaitScheduler and Leg)."""
+    if not isinstance(controller, GaitController):
+        return [type(controller).__name__]  # a plug-in with its own interface: the C step knows nothing of it
     missing = []
     if type(controller).__call__ is not GaitController.__call__:
         missing.append(f"{type(controller).__name__}.__call__")
