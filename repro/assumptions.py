@@ -131,7 +131,7 @@ def _register() -> list[Assumption]:
             "on uneven ground every metric agrees within 3.8 % at 2.5 ms.",
         ),
         Assumption(
-            "A-friction", "ground friction", f"{d.physics.friction} (sliding), condim 3", "not given",
+            "A-friction", "ground friction", f"{d.physics.friction} (sliding), condim {d.physics.condim}", "not given",
             "Webots' default contact has Coulomb friction 1; flat-trot also holds at 0.8.",
         ),
         Assumption(
@@ -204,6 +204,17 @@ def _register() -> list[Assumption]:
             "MuJoCo's plane and heightfield colliders give a cylinder foot different contacts (about 2 vs 3 points "
             "per stance foot, see the contact-model section); with the plane on flat ground only, a flat-vs-uneven "
             "comparison measured the contact model as much as the terrain.",
+        ),
+        Assumption(
+            "A-contact-settings", "MuJoCo contact and solver settings",
+            f"cone {d.physics.cone}, condim {d.physics.condim}, impratio {d.physics.impratio:g}, solref "
+            f"{list(d.physics.solref)}, solimp {list(d.physics.solimp)} on every colliding geom, solver "
+            f"{d.physics.solver} with {d.physics.iterations} iterations",
+            "Webots (ODE): soft contacts with its own ERP/CFM, not given in the paper",
+            "MuJoCo's defaults: nothing in the paper picks another value, and the Webots/ODE contact cannot be "
+            "mapped to MuJoCo's parameters one to one. The physics-sensitivity experiment varies each one at a time "
+            "(and the integrator, the timestep and the foot's geometry) and the report marks each headline verdict "
+            "robust or setting-dependent.",
         ),
         Assumption(
             "A-dispersion", "randomized conditions of a seed (`randomize: nominal`)",

@@ -92,7 +92,9 @@ def _one_line(exc: Exception) -> str:
 class FootConfig(Strict):
     """Foot collision shape. The paper's kinematics imply a point foot; see assumption A-foot."""
 
-    shape: Literal["sphere", "cylinder"] = "cylinder"
+    shape: Literal["sphere", "cylinder", "capsule", "box"] = Field(
+        "cylinder", description="capsule and box: the cylinder's footprint (length 2 half_width across, 2 radius deep)"
+    )
     radius: PosFloat = 0.03
     half_width: PosFloat = Field(0.08, description="cylinder half-length along the body y axis [m]")
 
@@ -126,6 +128,18 @@ class PhysicsConfig(Strict):
     control_hz: PosFloat = Field(200.0, description="control frequency, Sec. 5 [Hz]")
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] = "implicitfast"
     friction: float = Field(1.0, gt=0, le=3.0, description="foot-ground sliding friction")
+    # Contact and solver settings (MuJoCo's defaults; the physics-sensitivity experiment varies each, A-contact):
+    cone: Literal["pyramidal", "elliptic"] = Field("pyramidal", description="friction cone")
+    condim: Literal[3, 4, 6] = Field(3, description="foot-ground contact dimension (3: sliding, 4: +torsion, 6: +rolling)")
+    impratio: float = Field(1.0, ge=1.0, le=100.0, description="frictional-to-normal impedance ratio")
+    solref: tuple[PosFloat, PosFloat] = Field(
+        (0.02, 1.0), description="foot and ground contact softness: time constant [s], damping ratio"
+    )
+    solimp: tuple[float, float, float, float, float] = Field(
+        (0.9, 0.95, 0.001, 0.5, 2.0), description="foot and ground impedance: dmin, dmax, width [m], midpoint, power"
+    )
+    solver: Literal["Newton", "CG", "PGS"] = Field("Newton", description="constraint solver")
+    iterations: int = Field(100, ge=1, le=10000, description="solver iterations")
 
     @model_validator(mode="after")
     def _timestep_divides_period(self) -> "PhysicsConfig":
@@ -135,7 +149,18 @@ class PhysicsConfig(Strict):
                 f"timestep {self.timestep} s does not divide the control period "
                 f"1/{self.control_hz} s into a whole number of steps (ratio {ratio:.4f})"
             )
+        if self.solref[0] < 2 * self.timestep:
+            raise ValueError(f"solref time constant {self.solref[0]} s is below 2 x timestep ({2 * self.timestep:g} s): "
+                             "MuJoCo would clamp it to that")
         return self
+
+    @field_validator("solimp")
+    @classmethod
+    def _impedance(cls, value: tuple) -> tuple:
+        dmin, dmax, width, mid, power = value
+        if not (0 < dmin <= dmax < 1 and width > 0 and 0 < mid < 1 and power >= 1):
+            raise ValueError(f"{list(value)}: need 0 < dmin <= dmax < 1, width > 0, 0 < midpoint < 1, power >= 1")
+        return value
 
     @property
     def substeps(self) -> int:

@@ -80,10 +80,17 @@ def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
         if cfg.foot.shape == "sphere":
             shin.add("geom", name=f"{leg}_foot", type="sphere", pos=foot_pos, size=[cfg.foot.radius],
                      mass=0.0, material="foot_mat", contype=1)
+        elif cfg.foot.shape == "box":
+            # The cylinder's footprint: 2 half_width across the body, 2 radius along it and deep.
+            shin.add("geom", name=f"{leg}_foot", type="box", pos=foot_pos,
+                     size=[cfg.foot.radius, cfg.foot.half_width, cfg.foot.radius], mass=0.0, material="foot_mat", contype=1)
         else:
-            # A cylinder's axis is its local z; zaxis=(0,1,0) lays it across the body.
-            shin.add("geom", name=f"{leg}_foot", type="cylinder", pos=foot_pos, zaxis=[0, 1, 0],
-                     size=[cfg.foot.radius, cfg.foot.half_width], mass=0.0, material="foot_mat", contype=1)
+            # A cylinder's (or capsule's) axis is its local z; zaxis=(0,1,0) lays it across the body. The
+            # capsule's caps end where the cylinder ends: its segment is half_width - radius each way.
+            size = ([cfg.foot.radius, cfg.foot.half_width] if cfg.foot.shape == "cylinder"
+                    else [cfg.foot.radius, max(cfg.foot.half_width - cfg.foot.radius, 1e-4)])  # fmt: skip
+            shin.add("geom", name=f"{leg}_foot", type=cfg.foot.shape, pos=foot_pos, zaxis=[0, 1, 0],
+                     size=size, mass=0.0, material="foot_mat", contype=1)
         shin.add("site", name=f"{leg}_foot", pos=foot_pos, size=[0.01])
         # Net ground force on the foot, world axes, in one sensordata slice: [n_contacts, fx, fy, fz,
         # px, py, pz] (the force the foot exerts, the ground force on the robot is its negative; the

@@ -35,10 +35,18 @@ def build_scene(cfg: RunConfig) -> Scene:
                         diffuse=[0.6, 0.6, 0.6])
     terrain = add_terrain(arena, cfg.terrain, cfg.terrain_seed, cfg.physics.friction)
 
+    ph = cfg.physics
+    arena.option.cone, arena.option.impratio = ph.cone, ph.impratio
+    arena.option.solver, arena.option.iterations = ph.solver, ph.iterations
     robot = build_robot(cfg.robot)
     for geom in robot.find_all("geom"):
         if geom.contype:
             geom.friction = [cfg.physics.friction, 0.005, 0.0001]
+    # Contact settings on both sides of every contact (robot and ground: MuJoCo mixes the two, so equal
+    # values are exactly these); condim is the larger of the two sides'.
+    for geom in [*robot.find_all("geom"), *arena.find_all("geom")]:
+        if geom.contype or geom.conaffinity:
+            geom.condim, geom.solref, geom.solimp = ph.condim, list(ph.solref), list(ph.solimp)
     frame = arena.attach(robot)
     frame.add("freejoint", name="root")
     arena.worldbody.add("camera", name="side", mode="trackcom", pos=[0.5, -3.2, 1.2], xyaxes=[1, 0, 0, 0, 0.35, 1])
