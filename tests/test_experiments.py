@@ -39,7 +39,7 @@ EXPECTED = {
     "yaml_object_construction.yaml": "invalid YAML: could not determine a constructor",
     "not_a_mapping.yaml": "top level must be a mapping",
     "bad_name.yaml": "name: String should match pattern",
-    "unknown_foot.yaml": "base.robot.foot.shape: Input should be 'sphere' or 'cylinder'",
+    "unknown_foot.yaml": "base.robot.foot.shape: Input should be 'sphere', 'cylinder', 'capsule' or 'box', got 'cube'",
     "unreachable_height.yaml": "leg cannot reach",
     "missing_include.yaml": "include: unknown experiment 'no-such-experiment'",
     "include_path_escape.yaml": "include.0: String should match pattern",
