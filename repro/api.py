@@ -51,7 +51,7 @@ def resolve_experiments(
             if inc not in visited:
                 visited.add(inc)
                 visit(load_experiment(inc, max_runs))
-        if exp.name not in seen and (exp.sweep or not exp.include):
+        if exp.name not in seen and (exp.axes or not exp.include):  # an include-only file has no runs
             seen[exp.name] = with_overrides(exp, duration, seeds, sets, max_runs)
 
     visit(root)

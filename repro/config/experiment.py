@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from repro.config.files import EXPERIMENTS_DIR, ConfigError, file_key, parse_yaml, read_yaml_lines, resolve_named
 from repro.config.randomize import with_drawn_conditions
-from repro.config.schema import ExperimentConfig, RunConfig
+from repro.config.schema import ExperimentConfig, RunConfig, Times
 
 # Limits of one experiment (the shipped ones: paper 800 runs, sensitivity 1,116). The grid's size is
 # computed from the axes' lengths before anything is expanded; `repro run --max-runs N` raises it.
@@ -58,30 +58,91 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict[tuple
     return "\n".join(msgs)
 
 
+FORMS = ("sweep", "zip", "one_at_a_time")
+
+
+def _where(source: str, lines: dict[tuple, int] | None, *key: str) -> str:
+    line = (lines or {}).get(key)
+    return f"{source}:{line}" if line else source
+
+
+def one_at_a_time_values(exp: ExperimentConfig, source: str = "<experiment>",
+                         lines: dict[tuple, int] | None = None) -> dict[str, list[Any]]:
+    """The one-at-a-time values of each path, `{times: [...]}` resolved against the base value."""
+    base = exp.base.model_dump(mode="json")
+    out: dict[str, list[Any]] = {}
+    for axis, values in exp.one_at_a_time.items():
+        if isinstance(values, Times):
+            node: Any = base
+            for key in axis.split("."):
+                node = node.get(key) if isinstance(node, dict) else None
+            if isinstance(node, bool) or not isinstance(node, (int, float)):
+                raise ConfigError(f"{_where(source, lines, 'one_at_a_time', axis)}: one_at_a_time.{axis}: times "
+                                  f"needs a number at this path of the base run, it is {node!r}")
+            values = [node * f for f in values.times]
+        out[axis] = values
+    return out
+
+
+def _form_sizes(exp: ExperimentConfig) -> tuple[int, int, int]:
+    """Points of each form: the sweep's product, the zip's rows, the one-at-a-time variants plus the reference."""
+    n_zip = len(next(iter(exp.zip.values()))) if exp.zip else 1
+    n_oat = 1 + sum(len(v.times if isinstance(v, Times) else v) for v in exp.one_at_a_time.values()) \
+        if exp.one_at_a_time else 1
+    return math.prod(len(v) for v in exp.sweep.values()), n_zip, n_oat
+
+
 def grid_size(exp: ExperimentConfig) -> int:
-    """Number of runs of the sweep, without expanding it."""
-    return math.prod(len(v) for v in exp.sweep.values())
+    """Number of runs of the experiment's own axes, without expanding them."""
+    return math.prod(_form_sizes(exp))
 
 
 def check_grid(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None = None,
                max_runs: int = MAX_RUNS) -> None:
-    """Refuse a sweep larger than max_runs (before expansion) and repeated values on an axis."""
+    """Refuse a grid larger than max_runs (before expansion), a path varied twice, and repeated values."""
     n = grid_size(exp)
     if n > max_runs:
-        line = (lines or {}).get(("sweep",))
-        where = f"{source}:{line}" if line else source
-        sizes = " x ".join(f"{len(v)} {a}" for a, v in exp.sweep.items())
-        raise ConfigError(f"{where}: sweep: {n} runs ({sizes}), more than the limit of {max_runs} "
-                          f"(raise it with --max-runs)")
-    for axis, values in exp.sweep.items():
-        seen: dict[str, Any] = {}
-        for v in values:
-            key = json.dumps(v, sort_keys=True, default=str)
-            if key in seen:
-                line = (lines or {}).get(("sweep", axis))
-                where = f"{source}:{line}" if line else source
-                raise ConfigError(f"{where}: sweep.{axis}: value {v!r} is repeated (each sweep point is one run)")
-            seen[key] = v
+        form = next(f for f in FORMS if getattr(exp, f))
+        n_sweep, n_zip, n_oat = _form_sizes(exp)
+        sizes = " x ".join([*(f"{len(v)} {a}" for a, v in exp.sweep.items()),
+                            *([f"{n_zip} zip rows"] if exp.zip else []),
+                            *([f"{n_oat} one-at-a-time points"] if exp.one_at_a_time else [])])
+        raise ConfigError(f"{_where(source, lines, form)}: {form}: {n} runs ({sizes}), more than the limit of "
+                          f"{max_runs} (raise it with --max-runs)")
+    paths = [(form, a) for form in FORMS for a in getattr(exp, form)]
+    for i, (form, a) in enumerate(paths):  # one path in two forms, or inside another: which value would win?
+        for form2, b in paths[:i]:
+            if a == b or a.startswith(b + ".") or b.startswith(a + "."):
+                what = "also" if a == b else f"overlaps {b!r},"
+                raise ConfigError(f"{_where(source, lines, form, a)}: {form}.{a}: {what} an axis of {form2} "
+                                  f"(vary each path in one form only)")
+    oat = one_at_a_time_values(exp, source, lines)
+    for form, axes in (("sweep", exp.sweep), ("one_at_a_time", oat)):
+        for axis, values in axes.items():
+            seen: set[str] = set()
+            for v in values:
+                key = json.dumps(v, sort_keys=True, default=str)
+                if key in seen:
+                    raise ConfigError(f"{_where(source, lines, form, axis)}: {form}.{axis}: value {v!r} is repeated "
+                                      f"(each value is one run)")
+                seen.add(key)
+    rows: dict[str, int] = {}
+    for i, row in enumerate(zip(*exp.zip.values())):
+        key = json.dumps(row, sort_keys=True, default=str)
+        if key in rows:
+            shown = ", ".join(f"{a}={v!r}" for a, v in zip(exp.zip, row))
+            raise ConfigError(f"{_where(source, lines, 'zip')}: zip: row {i + 1} ({shown}) repeats row "
+                              f"{rows[key] + 1} (each row is one run)")
+        rows[key] = i
+
+
+def sweep_points(exp: ExperimentConfig) -> list[dict[str, Any]]:
+    """Each run's assignments {path: value}: the sweep grid x the zip rows x the one-at-a-time points
+    (the reference, with no assignment, first). Call check_grid first: this expands."""
+    grid = [dict(zip(exp.sweep, values)) for values in itertools.product(*exp.sweep.values())]
+    rows = [dict(zip(exp.zip, row)) for row in zip(*exp.zip.values())] or [{}]
+    variants = [{}, *({a: v} for a, values in one_at_a_time_values(exp).items() for v in values)]
+    return [g | r | o for g in grid for r in rows for o in variants]
 
 
 # Experiments loaded and fully validated (with their include trees) by this process: resolved path ->
@@ -172,54 +233,56 @@ def _get_dotted(data: dict[str, Any], dotted: str) -> Any:
     return node
 
 
+def _show(point: dict[str, Any]) -> str:
+    return ", ".join(f"{a}={v!r}" for a, v in point.items()) or "base"
+
+
 def expand(
     exp: ExperimentConfig,
     source: str = "<experiment>",
     lines: dict[tuple, int] | None = None,
     max_runs: int = MAX_RUNS,
 ) -> list[PlannedRun]:
-    """The sweep axes' cartesian product applied to the base run, each point validated.
+    """The runs of the experiment's sweep forms (sweep_points) applied to the base run, each validated.
 
-    Refuses (ConfigError) a grid above max_runs, before expanding it, and two points that are one run."""
+    Refuses (ConfigError) a grid above max_runs, before expanding it, and two points that are one run.
+    A run's axes are every path of the forms, at its resolved value (one-at-a-time paths at the base
+    value where the run does not vary them), for the summary table."""
     check_grid(exp, source, lines, max_runs)
+    form_of = exp.axes
     base = exp.base.model_dump(mode="json")
-    axes = list(exp.sweep.items())
     runs = []
     seen: dict[str, dict[str, Any]] = {}
-    for values in itertools.product(*(v for _, v in axes)):
+
+    def where(point: dict[str, Any]) -> str:  # the line of the first varied path, else the file
+        line = next((lines[(form_of[a], a)] for a in point if (form_of[a], a) in lines), None) if lines else None
+        return f"{source}:{line}" if line else source
+
+    for point in sweep_points(exp):
         data = copy.deepcopy(base)
-        point = {}
-        for (axis, _), value in zip(axes, values):
+        for axis, value in point.items():
             try:
                 set_dotted(data, axis, value)
             except ConfigError as exc:
-                line = (lines or {}).get(("sweep", axis))
-                raise ConfigError(f"{source}{f':{line}' if line else ''}: sweep.{exc}") from None
-            point[axis] = value
+                raise ConfigError(f"{_where(source, lines, form_of[axis], axis)}: {form_of[axis]}.{exc}") from None
         try:
             cfg = with_drawn_conditions(RunConfig.model_validate(data))  # the seed's randomized conditions
         except ValidationError as exc:
             # Name the sweep axis (and its line) rather than the synthetic grid point.
             text = format_validation_error(exc, source)
-            where = ", ".join(f"{a}={v!r}" for a, v in point.items())
-            line = None
-            if lines:
-                line = next((lines[("sweep", a)] for a in point if ("sweep", a) in lines), None)
-            prefix = f"{source}:{line}" if line else source
-            raise ConfigError(
-                "\n".join(f"{prefix}: sweep point ({where}): {m.split(': ', 1)[1]}" for m in text.splitlines())
-            ) from None
+            raise ConfigError("\n".join(f"{where(point)}: sweep point ({_show(point)}): {m.split(': ', 1)[1]}"
+                                        for m in text.splitlines())) from None
         resolved = cfg.model_dump(mode="json")
         key = json.dumps(resolved, sort_keys=True)
         if key in seen:
-            def show(p: dict[str, Any]) -> str:
-                return ", ".join(f"{a}={v!r}" for a, v in p.items())
-
-            line = next((lines[("sweep", a)] for a in point if ("sweep", a) in lines), None) if lines else None
-            raise ConfigError(f"{source}{f':{line}' if line else ''}: sweep points ({show(seen[key])}) and "
-                              f"({show(point)}) are the same run")
+            oat = [(a, v) for a, v in point.items() if form_of[a] == "one_at_a_time"]
+            if oat and not any(form_of[a] == "one_at_a_time" for a in seen[key]):
+                (a, v), = oat
+                raise ConfigError(f"{_where(source, lines, 'one_at_a_time', a)}: one_at_a_time.{a}: value {v!r} "
+                                  f"makes the base run (the base is run once, as the reference)")
+            raise ConfigError(f"{where(point)}: sweep points ({_show(seen[key])}) and ({_show(point)}) are the same run")
         seen[key] = point
-        runs.append(PlannedRun(exp.name, cfg, {axis: _get_dotted(resolved, axis) for axis in point}))
+        runs.append(PlannedRun(exp.name, cfg, {axis: _get_dotted(resolved, axis) for axis in form_of}))
     return runs
 
 
@@ -260,9 +323,10 @@ def with_overrides(
         data["sweep"]["seed"] = list(range(seeds))
     for item in sets or []:
         key, value = parse_override(item)
-        if key.startswith("sweep."):
-            axis = key.removeprefix("sweep.")
-            data["sweep"][axis] = value if isinstance(value, list) else [value]
+        form = key.split(".", 1)[0]
+        if form in FORMS and "." in key:  # --set sweep.a.b=[...], zip.a.b=[...], one_at_a_time.a.b=[...]
+            keep = isinstance(value, list) or (form == "one_at_a_time" and isinstance(value, dict))  # {times: ..}
+            data[form][key.split(".", 1)[1]] = value if keep else [value]
         else:
             try:
                 set_dotted(data["base"], key.removeprefix("base."), value)

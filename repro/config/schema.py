@@ -396,8 +396,15 @@ class RunConfig(Strict):
         return self.controller.target_height or self.robot.hip_height
 
 
+class Times(Strict):
+    """One-at-a-time values as multiples of the path's base value: `{times: [0.5, 2]}`."""
+
+    times: list[float] = Field(min_length=1, description="factors applied to the base value")
+
+
 class ExperimentConfig(Strict):
-    """A YAML experiment: a base run and sweep axes whose product is the run grid."""
+    """A YAML experiment: a base run and its sweep forms; the run grid is the product of the `sweep` grid,
+    the `zip` rows and the `one_at_a_time` variants (each form that is absent counts as one point)."""
 
     name: str = Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$", max_length=64)
     description: str = ""
@@ -405,15 +412,48 @@ class ExperimentConfig(Strict):
     sweep: dict[str, list[Any]] = Field(
         default_factory=dict, description="dotted RunConfig path -> values; the grid is their product"
     )
+    zip: dict[str, list[Any]] = Field(
+        default_factory=dict, description="dotted RunConfig path -> values, all of one length: point i sets every "
+                                          "path to its i-th value (paths varied together)"
+    )
+    one_at_a_time: dict[str, list[Any] | Times] = Field(
+        default_factory=dict, description="dotted RunConfig path -> values, or {times: [factors]} of its base value: "
+                                          "each value of each path is one variant with every other path at its base "
+                                          "value; the base is run once as the reference"
+    )
     include: list[Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$")]] = Field(
         default_factory=list, description="names of other experiments in experiments/ whose runs belong here"
     )
 
-    @field_validator("sweep")
+    @field_validator("one_at_a_time", mode="before")
     @classmethod
-    def _axes_not_empty(cls, sweep: dict[str, list[Any]]) -> dict[str, list[Any]]:
-        for axis, values in sweep.items():
-            if not values:
-                raise ValueError(f"sweep axis '{axis}' is empty")
-        return sweep
+    def _values_or_times(cls, axes: Any) -> Any:
+        for axis, v in axes.items() if isinstance(axes, dict) else ():  # one message, not one per union member
+            if isinstance(v, dict) and set(v) != {"times"}:
+                raise ValueError(f"one_at_a_time axis '{axis}': a list of values or {{times: [factors]}}, "
+                                 f"got the keys {', '.join(map(str, v))}")
+            if not isinstance(v, (dict, list)):
+                raise ValueError(f"one_at_a_time axis '{axis}': a list of values or {{times: [factors]}}, "
+                                 f"got {v!r}")
+        return axes
 
+    @field_validator("sweep", "zip", "one_at_a_time")
+    @classmethod
+    def _axes_not_empty(cls, axes: dict[str, Any], info) -> dict[str, Any]:
+        for axis, values in axes.items():
+            if isinstance(values, list) and not values:
+                raise ValueError(f"{info.field_name} axis '{axis}' is empty")
+        return axes
+
+    @field_validator("zip")
+    @classmethod
+    def _zip_lengths_equal(cls, axes: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        if len({len(v) for v in axes.values()}) > 1:
+            sizes = ", ".join(f"{a} {len(v)}" for a, v in axes.items())
+            raise ValueError(f"every zip axis needs the same number of values, got {sizes}")
+        return axes
+
+    @property
+    def axes(self) -> dict[str, str]:
+        """Every varied path -> the form that varies it ('sweep', 'zip' or 'one_at_a_time')."""
+        return {a: form for form in ("sweep", "zip", "one_at_a_time") for a in getattr(self, form)}

@@ -149,30 +149,31 @@ def _from_run_folders(folder: Path) -> tuple[pd.DataFrame, str | None]:
 
 def _coverage(experiment: str, df: pd.DataFrame) -> list[str]:
     """Sweep points the experiment file defines but the store lacks; runs shorter than defined."""
-    from repro.config.experiment import load_experiment
+    from repro.config.experiment import expand, load_experiment
     from repro.config.files import ConfigError
 
     try:
         exp = load_experiment(experiment)
+        planned = expand(exp)  # every sweep form (sweep, zip, one_at_a_time), each run's axes resolved
     except ConfigError:
         return []
     notes = []
-    axes = list(exp.sweep.items())
-    if axes and all(f"axis_{a}" in df.columns for a, _ in axes):
-        cols = [f"axis_{a}" for a, _ in axes]
+    axes = list(exp.axes)
+    if axes and all(f"axis_{a}" in df.columns for a in axes):
+        cols = [f"axis_{a}" for a in axes]
         present = {tuple(_key(v) for v in row) for row in df[cols].itertuples(index=False)}
-        total = math.prod(len(v) for _, v in axes)
-        n_missing = sum(1 for p in itertools.product(*(v for _, v in axes)) if tuple(map(_key, p)) not in present)
-        if n_missing:
+        expected = [tuple(_key(run.axes[a]) for a in axes) for run in planned]
+        lacking = [p for p in expected if p not in present]
+        if lacking:
             absent = []
-            for (a, vals), col in zip(axes, cols):
+            for i, (a, col) in enumerate(zip(axes, cols)):
                 have = {_key(v) for v in df[col]}
-                lack = [str(_key(v)) for v in vals if _key(v) not in have]
+                lack = [str(v) for v in dict.fromkeys(p[i] for p in expected) if v not in have]
                 if lack:
                     absent.append(f"{a} = {', '.join(lack)}")
             detail = f" (no runs at {'; '.join(absent)})" if absent else ""
-            notes.append(f"{experiment}: {total - n_missing} of the {total} sweep points the experiment defines "
-                         f"are in the store{detail}; complete with `repro run {experiment}`")
+            notes.append(f"{experiment}: {len(expected) - len(lacking)} of the {len(expected)} sweep points the "
+                         f"experiment defines are in the store{detail}; complete with `repro run {experiment}`")
     if "duration_s" in df.columns and len(df):
         durations = sorted({float(d) for d in df.duration_s.dropna()})
         if durations and durations != [float(exp.base.duration)]:
