@@ -331,10 +331,10 @@ claims:
     quote: "The robot gets easier slip when the z dimension is more than 0.24m."
     note: "the slip claim on a 20 m x 20 m patch (the noise spans one cell whatever the extent: 2.5x steeper than the 50 m default; the 20 s walk stays on it); proposed controller, heights 0.26-0.30 vs 0.20-0.24 m"
     checks:
-      - experiment: terrain-scale-20
+      - experiment: terrain-scale
         metric: contact_slip_mps
         kind: greater
-        where: {controller: proposed}
+        where: {controller: proposed, terrain_size_x: 20.0}
         a: {terrain_height: {gt: 0.24}}
         b: {terrain_height: {le: 0.24}}
         margin_rel: 0.05

@@ -13,6 +13,7 @@ import pytest
 
 from repro.report import sensitivity as S
 from repro.report.build import build_report
+from repro.config.schema import RunConfig
 from repro.report.data import CONTROLLERS, load_runs
 
 CTRLS = list(CONTROLLERS)
@@ -35,6 +36,23 @@ def _uneven(h: float = 0.2, size: float = 50.0) -> dict:
 
 def _terrain(kind: str) -> dict:
     return {"terrain_kind": "flat"} if kind == "flat" else _uneven()
+
+
+def _gain_rows(gains: dict, speed_gain: str = "k_vx", fall_gain: str = "swing_kd") -> list[dict]:
+    """Summaries of a one-at-a-time run set: every gain's axis column in every row, at its default except
+    for the one gain a variant changes (as repro.config.experiment.expand writes them)."""
+    defaults = {f"axis_{g.path}": g.default for g in gains.values()}
+    rows = [{"seed": s, "axis_terrain": t, "axis_seed": s, **defaults, **_terrain(t)}
+            for t, s in itertools.product(("flat", "uneven"), range(3))]
+    for name, g in gains.items():
+        for value, t, s in itertools.product(g.values, ("flat", "uneven"), range(3)):
+            r = {"seed": s, **defaults, f"axis_{g.path}": value, "axis_terrain": t, "axis_seed": s, **_terrain(t)}
+            if name == speed_gain and value > g.default:
+                r["mean_forward_speed_mps"] = 0.48
+            if name == fall_gain and value > g.default and t == "flat":
+                r.update(fell=True, fall_time_s=4.0)
+            rows.append(r)
+    return rows
 
 
 @pytest.fixture(scope="module")
@@ -70,25 +88,16 @@ def store(tmp_path_factory) -> Path:
                                  "axis_controller.name": c, "axis_terrain": t, "axis_seed": s, **_terrain(t)}
                                 for m, c, t, s in itertools.product(("whole_robot", "trunk"), ("proposed", "vmc_fixed_swing"),
                                                                     ("flat", "uneven"), range(3))])
-    # terrain scale: the 5 m patch: walked 7.5 m past its 2.5 m edge; 1 fall per height on 10 m
-    for size, exp in ((50.0, "terrain-scale"), (20.0, "terrain-scale-20"), (10.0, "terrain-scale-10"),
-                      (5.0, "terrain-scale-5")):
-        _write(root, exp, [{"seed": s, "fell": size == 10.0 and s == 0, "fall_time_s": 5.0 if size == 10.0 and s == 0
-                            else np.nan, "axis_terrain.height": h, "axis_seed": s, **_uneven(h, size)}
-                           for h, s in itertools.product((0.20, 0.22, 0.24, 0.26, 0.28, 0.30), range(3))])
-    # gain sensitivity: K_vx x2 +0.1 m/s, swing kd x2 falls always on flat
-    _write(root, "gain-sensitivity", [{"seed": s, "axis_terrain": t, "axis_seed": s, **_terrain(t)}
-                                      for t, s in itertools.product(("flat", "uneven"), range(3))])
-    for g, (path, _, d) in S.GAINS.items():
-        rows = []
-        for f, t, s in itertools.product((0.5, 2.0), ("flat", "uneven"), range(3)):
-            r = {"seed": s, f"axis_{path}": d * f, "axis_terrain": t, "axis_seed": s, **_terrain(t)}
-            if g == "k_vx" and f == 2.0:
-                r["mean_forward_speed_mps"] = 0.48
-            if g == "swing_kd" and f == 2.0 and t == "flat":
-                r.update(fell=True, fall_time_s=4.0)
-            rows.append(r)
-        _write(root, f"gain-sensitivity-{g}", rows)
+    # terrain scale: the 5 m patch: walked 7.5 m past its 2.5 m edge; 1 fall per height on 10 m (one experiment,
+    # the patch sizes a zip axis)
+    _write(root, "terrain-scale", [{"seed": s, "fell": size == 10.0 and s == 0,
+                                    "fall_time_s": 5.0 if size == 10.0 and s == 0 else np.nan,
+                                    "axis_terrain.size_x": size, "axis_terrain.size_y": size, "axis_terrain.height": h,
+                                    "axis_seed": s, **_uneven(h, size)}
+                                   for size, h, s in itertools.product((50.0, 20.0, 10.0, 5.0),
+                                                                       (0.20, 0.22, 0.24, 0.26, 0.28, 0.30), range(3))])
+    # gain sensitivity (one experiment, one gain at a time): K_vx x2 +0.1 m/s, swing kd x2 falls always on flat
+    _write(root, "gain-sensitivity", _gain_rows(S.gains()))
     # robustness map: trajectory always succeeds; the others fail at 0.03 m and, for (ii), at 0.05 m above 0.24 m
     rows = []
     for h, w, c, s in itertools.product((0.20, 0.22, 0.24, 0.26, 0.28, 0.30), (0.03, 0.05, 0.08, 0.12, 0.20), CTRLS,
@@ -176,7 +185,7 @@ def test_gain_tornado(data):
     assert len(axes) == 6
     for ax in axes:
         bars = [c for c in ax.containers if c.get_label().startswith("gain")]
-        assert len(bars) == 2 and all(len(b) == len(S.GAINS) for b in bars)
+        assert len(bars) == 2 and all(len(b) == len(S.gains()) for b in bars)
     labels = [t.get_text() for t in axes[0].get_yticklabels()]
     assert labels[-1].startswith(("K_vx", "swing kd"))  # most influential on top
     plt.close(sec.figure.fig)
@@ -236,3 +245,47 @@ def test_report_has_sections_findings_and_claims(store, tmp_path, monkeypatch):
     assert verdicts["finding-point-feet-fall"] == "inconclusive"  # 3/5: CI reaches below 0.5
     assert verdicts["finding-trunk-mass-slower"] == "supported"
     assert verdicts["pace-keeps-balance"] == "inconclusive"  # 4/5 falls: Wilson [0.38, 0.96] straddles 0.5
+
+
+def test_gain_section_reads_gains_from_the_experiment_and_schema(tmp_path):
+    """Change an experiment value (K_vx's base) and the factors: the section finds the runs at the new values
+    and its labels follow; the gains the experiment leaves alone keep the schema's defaults."""
+    from repro.config.schema import ExperimentConfig, RunConfig
+
+    exp = ExperimentConfig.model_validate({
+        "name": "gain-sensitivity", "base": {"controller": {"vmc": {"k_vx": 400.0}}},
+        "sweep": {"terrain": ["flat", "uneven"], "seed": [0, 1, 2]},
+        "one_at_a_time": {"controller.vmc.k_vx": {"times": [0.5, 3]}, "controller.swing_pd.kd": {"times": [0.5, 3]}}})
+    named = S.gains(exp)
+    assert list(named) == ["k_vx", "swing_kd"]
+    assert named["k_vx"].default == 400.0 and named["k_vx"].values == (200.0, 1200.0)
+    kd = RunConfig().controller.swing_pd.kd
+    assert named["swing_kd"].default == kd and named["swing_kd"].values == (0.5 * kd, 3 * kd)
+    _write(tmp_path, "gain-sensitivity", _gain_rows(named))
+    sec = S.gain_sensitivity(load_runs(tmp_path, S.EXPERIMENTS), exp)
+    assert "K_vx x3 (1200)" in sec.table[1] and f"swing kd x0.5 ({0.5 * kd:g})" in sec.table[1]
+    assert set(sec.table[0].value) == {200.0, 1200.0, 0.5 * kd, 3 * kd} and set(sec.table[0].runs) == {3}
+    assert "+0.100 m/s (K_vx x3" in sec.finding and "swing kd x3 flat 3/3" in sec.finding
+    assert "multiplied by 0.5 or 3" in sec.figure.caption and "over 3 seeds" in sec.figure.caption
+    ticks = [t.get_text() for t in sec.figure.fig.axes[0].get_yticklabels()]
+    assert sorted(ticks) == sorted(["K_vx (400)", f"swing kd ({kd:g})"])
+    plt.close(sec.figure.fig)
+
+
+def test_captions_take_terrain_patch_and_duration_from_the_runs(data):
+    from repro.config.schema import UnevenTerrain
+    from repro.report.sensitivity.common import durations_words, patch_words, terrains
+
+    df = pd.DataFrame([{**BASE, **_uneven(0.25, 20.0), "duration_s": 12.0}, {**BASE, "duration_s": 12.0}])
+    assert terrains(df) == (("flat", "flat"), ("uneven", "uneven 0.25 m"))
+    assert patch_words(df) == "20 m patch" and durations_words(df) == "12"
+    default = UnevenTerrain.model_fields["size_x"].default
+    df = pd.DataFrame([{**BASE, **_uneven(0.2, default)}])
+    assert patch_words(df) == f"{default:g} m patch (the Webots default)"
+    sec = S.robustness_map(data)  # the fixture: 20 s runs on the default patch
+    assert f"{default:g} m patch (the Webots default)" in sec.figure.caption and "in the 20 s run" in sec.figure.caption
+    plt.close(sec.figure.fig)
+    sec = S.roll_gains(data)  # the default of the grid comes from the schema
+    vmc = RunConfig().controller.vmc
+    assert f"(default {vmc.k_phi_x:g} / {vmc.k_omega_x:g})" in sec.figure.caption and "3 x 3 grid" in sec.figure.caption
+    plt.close(sec.figure.fig)

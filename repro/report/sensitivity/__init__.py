@@ -17,13 +17,13 @@ import matplotlib
 matplotlib.use("Agg")  # before any submodule imports pyplot
 
 from repro.report.sensitivity.assembly import build_sensitivity, findings_markdown, sections_markdown  # noqa: E402
-from repro.report.sensitivity.common import EXPERIMENTS, GAINS, SECTIONS  # noqa: E402
+from repro.report.sensitivity.common import EXPERIMENTS, SECTIONS  # noqa: E402
 from repro.report.sensitivity.feet import foot_shape, robustness_map  # noqa: E402
-from repro.report.sensitivity.gains import gain_sensitivity, mass_model, roll_gains  # noqa: E402
+from repro.report.sensitivity.gains import gain_sensitivity, gains, mass_model, roll_gains  # noqa: E402
 from repro.report.sensitivity.gaits import pace_gait, stop_time  # noqa: E402
 from repro.report.sensitivity.terrain import terrain_scale  # noqa: E402
 
 __all__ = [
-    "EXPERIMENTS", "GAINS", "SECTIONS", "build_sensitivity", "findings_markdown", "foot_shape", "gain_sensitivity",
+    "EXPERIMENTS", "SECTIONS", "build_sensitivity", "findings_markdown", "foot_shape", "gain_sensitivity", "gains",
     "mass_model", "pace_gait", "robustness_map", "roll_gains", "sections_markdown", "stop_time", "terrain_scale",
 ]

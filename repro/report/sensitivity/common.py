@@ -7,34 +7,24 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
 
+from repro.config.schema import ExperimentConfig, RunConfig
 from repro.report import figures as F
 from repro.report.data import Missing, RunsData
 from repro.report.stats import Estimate, bootstrap_ci, metric_values
 
 # Section -> the experiment whose `repro run` makes all its runs, and the experiments it reads.
-GAINS: dict[str, tuple[str, str, float]] = {  # name -> (dotted path, label, default)
-    "k_vx": ("controller.vmc.k_vx", "K_vx", 300.0),
-    "k_h": ("controller.vmc.k_h", "K_h", 4000.0),
-    "k_vz": ("controller.vmc.k_vz", "K_vz", 400.0),
-    "k_psi_y": ("controller.vmc.k_psi_y", "K_psi_y", 1500.0),
-    "k_omega_y": ("controller.vmc.k_omega_y", "K_omega_y", 150.0),
-    "k_omega_z": ("controller.vmc.k_omega_z", "K_omega_z", 60.0),
-    "swing_kp": ("controller.swing_pd.kp", "swing kp", 800.0),
-    "swing_kd": ("controller.swing_pd.kd", "swing kd", 16.0),
-}
-SCALE_SIZES = (50.0, 20.0, 10.0, 5.0)
 SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "foot-shape": ("foot-shape", ("foot-shape", "foot-shape-sphere")),
     "stop-time": ("stop-time", ("stop-time",)),
     "roll-gains": ("roll-gains", ("roll-gains",)),
     "mass-model": ("mass-model", ("mass-model",)),
-    "terrain-scale": ("terrain-scale", ("terrain-scale", "terrain-scale-20", "terrain-scale-10", "terrain-scale-5")),
-    "gain-sensitivity": ("gain-sensitivity", ("gain-sensitivity", *(f"gain-sensitivity-{g}" for g in GAINS))),
+    "terrain-scale": ("terrain-scale", ("terrain-scale",)),
+    "gain-sensitivity": ("gain-sensitivity", ("gain-sensitivity",)),
     "robustness-map": ("robustness-map", ("robustness-map",)),
     "pace-gait": ("pace-gait", ("pace-gait",)),
     "push-recovery": ("push-recovery", ("push-recovery",)),
@@ -42,7 +32,61 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "latency": ("latency", ("latency",)),
 }
 EXPERIMENTS: dict[str, str] = {exp: f"the {sec} section" for sec, (_, exps) in SECTIONS.items() for exp in exps}
-TERRAINS = (("flat", "flat"), ("uneven", "uneven 0.20 m"))
+
+
+def terrains(df: pd.DataFrame) -> tuple[tuple[str, str], ...]:
+    """(terrain kind, label) of the flat and uneven runs of a section, the uneven label with the terrain
+    heights of its runs (read from the runs, not written here)."""
+    heights: list[float] = []
+    if len(df) and "terrain_height" in df.columns and "terrain_kind" in df.columns:
+        col = pd.to_numeric(df.terrain_height[df.terrain_kind == "uneven"], errors="coerce").dropna()
+        heights = sorted({round(float(h), 6) for h in col})
+    return (("flat", "flat"), ("uneven", "uneven " + "/".join(f"{h:.2f}" for h in heights) + " m" if heights
+                               else "uneven"))
+
+
+def durations_words(df: pd.DataFrame) -> str:
+    """'20' (the run durations of a section's runs, in seconds, for captions)."""
+    col = pd.to_numeric(df.duration_s, errors="coerce").dropna() if "duration_s" in df.columns else []
+    return "/".join(f"{d:g}" for d in sorted(set(col))) or "?"
+
+
+def patch_words(df: pd.DataFrame) -> str:
+    """'50 m patch (the Webots default)': the uneven patch extents of a section's runs."""
+    from repro.config.schema import UnevenTerrain
+
+    col = df.terrain_size_x[df.terrain_kind == "uneven"] if {"terrain_size_x", "terrain_kind"} <= set(df.columns) else []
+    sizes = sorted({float(x) for x in pd.to_numeric(col, errors="coerce").dropna()}, reverse=True)
+    if not sizes:
+        return "patch"
+    default = UnevenTerrain.model_fields["size_x"].default
+    return "/".join(f"{x:g}" for x in sizes) + " m patch" + (" (the Webots default)" if sizes == [default] else "")
+
+
+def controllers_of(df: pd.DataFrame) -> str:
+    """'proposed controller' (the controller names of a section's runs, for captions)."""
+    names = list(dict.fromkeys(df.controller)) if len(df) and "controller" in df.columns else []
+    return (" and ".join(names) + (" controller" if len(names) == 1 else " controllers")) if names else "controller"
+
+
+def experiment_config(name: str) -> ExperimentConfig | None:
+    """The experiment file a section's runs come from (None if it does not load): what the section
+    varies, and the base run's values (the schema's defaults where the file sets none)."""
+    from repro.config.experiment import load_experiment
+    from repro.config.files import ConfigError
+
+    try:
+        return load_experiment(name)
+    except ConfigError:
+        return None
+
+
+def base_value(exp: ExperimentConfig | RunConfig, dotted: str) -> Any:
+    """A value of the base run at a dotted path (an ExperimentConfig's base, or a RunConfig)."""
+    node: Any = exp.base if isinstance(exp, ExperimentConfig) else exp
+    for key in dotted.split("."):
+        node = getattr(node, key)
+    return node
 
 
 @dataclass

@@ -10,7 +10,8 @@ import pandas as pd
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import (
-    TERRAINS, Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate,
+    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, durations_words, patch_words,
+    terrains,
 )
 from repro.report.stats import Estimate
 from repro.report.tables import _md
@@ -41,11 +42,12 @@ def foot_shape(data: RunsData) -> Section:
     if len(df) == 0:
         return sec
     feet = sorted(df.foot_w.unique())
+    ters = terrains(df)
     ctrls = [c for c in CONTROLLERS if (df.controller == c).any()]
     metrics = (("fell", "fall rate [-]", False), ("mean_forward_speed_mps", "forward speed [m/s]", True),
                ("roll_rms_deg", "roll RMS [deg]", True))
     rows, body = [], []
-    for terrain, tlabel in TERRAINS:
+    for terrain, tlabel in ters:
         for w in feet:
             cells = [tlabel, _foot_label(w)]
             for c in ctrls:
@@ -67,7 +69,7 @@ def foot_shape(data: RunsData) -> Section:
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(2, 3, figsize=(7.2, 5.4), sharex=True, layout="constrained")
         xs = np.arange(len(feet))
-        for r, (terrain, tlabel) in enumerate(TERRAINS):
+        for r, (terrain, tlabel) in enumerate(ters):
             for k, c in enumerate(ctrls):
                 t = tdf[(tdf.terrain == terrain) & (tdf.controller == c)]
                 for col, (m, ylabel, _) in enumerate(metrics):
@@ -95,7 +97,7 @@ def foot_shape(data: RunsData) -> Section:
 
     words = []
     if 0.0 in feet:
-        p = [cell("proposed", t, 0.0) for t, _ in TERRAINS]
+        p = [cell("proposed", t, 0.0) for t, _ in ters]
         sec.numbers.update(sphere_fall_flat=_rate(p[0]).mean, sphere_fall_uneven=_rate(p[1]).mean)
         words.append(f"With sphere (point-like) feet the proposed controller fell in {_kn(p[0])} runs on flat "
                      f"ground and {_kn(p[1])} on uneven ground"
@@ -107,7 +109,7 @@ def foot_shape(data: RunsData) -> Section:
     widths = [w for w in feet if w > 0]
     if widths:
         safe = [w for w in widths if all(_falls(cell("proposed", t, w))[0] == 0 and len(cell("proposed", t, w))
-                                          for t, _ in TERRAINS)]
+                                          for t, _ in ters)]
         smallest = min(safe) if safe else float("nan")
         sec.numbers["proposed_smallest_safe_width"] = smallest
         words.append("With cylinder feet the smallest half-width at which the proposed controller fell in none of "
@@ -136,6 +138,7 @@ def robustness_map(data: RunsData) -> Section:
     df = df.assign(w=pd.to_numeric(df[cw]), h=pd.to_numeric(df[ch]))
     hs, ws = sorted(df.h.unique()), sorted(df.w.unique())
     ctrls = [c for c in CONTROLLERS if (df.controller == c).any()]
+    run_s = durations_words(df)
     grid: dict[str, np.ndarray] = {}
     rows, body = [], []
     for c in ctrls:
@@ -175,11 +178,11 @@ def robustness_map(data: RunsData) -> Section:
             ax.grid(False)
         axes[0, 0].set_yticks(range(len(ws)), [f"{w:.2f}" for w in ws])
         axes[0, 0].set_ylabel("foot half-width [m]")
-        fig.colorbar(im, ax=axes[0].tolist(), label="success rate (no fall in 20 s) [-]", shrink=0.9)
+        fig.colorbar(im, ax=axes[0].tolist(), label=f"success rate (no fall in {run_s} s) [-]", shrink=0.9)
     sec.figure = F.FigureResult(
         "fig_sens_robustness_map", "Robustness map", fig,
-        "Success rate (no fall in the 20 s run) over terrain z dimension x cylinder-foot half-width, one map per "
-        "controller (uneven terrain, 50 m Webots patch); cells: successes / runs.")
+        f"Success rate (no fall in the {run_s} s run) over terrain z dimension x cylinder-foot half-width, one map per "
+        f"controller (uneven terrain, {patch_words(df)}); cells: successes / runs.")
     words = []
     for c in ctrls:
         g = df[df.controller == c]

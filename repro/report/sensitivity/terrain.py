@@ -7,9 +7,10 @@ import numpy as np
 import pandas as pd
 
 from repro.report import figures as F
+from repro.config.schema import UnevenTerrain
 from repro.report.data import RunsData
 from repro.report.sensitivity.common import (
-    SECTIONS, Section, _ci, _close, _errorbar, _est, _fell, _falls, _kn, _rate,
+    SECTIONS, Section, _ci, _close, _errorbar, _est, _fell, _falls, _kn, _rate, controllers_of,
 )
 from repro.report.stats import bootstrap_ci, bootstrap_diff, metric_values
 from repro.report.tables import _md
@@ -49,7 +50,7 @@ def _patch_info(data: RunsData, exp: str, row: pd.Series) -> dict[str, float]:
 def terrain_scale(data: RunsData) -> Section:
     sec = Section("terrain-scale", "Terrain extent (A-terrain)", "terrain-scale")
     parts = []
-    for exp in SECTIONS["terrain-scale"][1]:
+    for exp in SECTIONS["terrain-scale"][1]:  # one experiment since its patch sizes are a zip axis
         df = data.summary(exp)
         if len(df):
             info = pd.DataFrame([_patch_info(data, exp, r) for _, r in df.iterrows()], index=df.index)
@@ -78,16 +79,19 @@ def terrain_scale(data: RunsData) -> Section:
     sec.table = (pd.DataFrame(rows), _md(
         ["patch [m]", "terrain z [m]", "falls/runs", "falls on the patch", "left the patch", "distance [m]",
          "contact-point slip [m/s]", "contact-point slip on the patch [m/s]"], body))
-    colors = {50.0: "#1f5fbf", 20.0: "#2a9d3c", 10.0: "#e07b00", 5.0: "#b2182b"}
+    palette = ("#1f5fbf", "#2a9d3c", "#e07b00", "#b2182b", "#6a3d9a")  # largest patch first
+    walk = float(pd.to_numeric(df.distance_m, errors="coerce").max())
+    durations = sorted({float(d) for d in df.duration_s.dropna()}) if "duration_s" in df.columns else []
+    default_size = UnevenTerrain.model_fields["size_x"].default
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 3, figsize=(7.2, 2.9), sharex=True, layout="constrained")
         step = min(np.diff(heights)) if len(heights) > 1 else 0.02
         for k, s in enumerate(sizes):
             x = np.asarray(heights) + (k - 1.5) * 0.1 * step
-            c, lab = colors.get(s, "#444444"), f"{s:g} m x {s:g} m patch"
+            c, lab = palette[k % len(palette)], f"{s:g} m x {s:g} m patch"
             for ax, m in zip(axes, ("fell", "slip_on_patch_mps", "distance_m")):
                 _errorbar(ax, x, [est[s, h][0][m] for h in heights], c, "osd^v"[k % 5], lab)
-            if 0.5 * s < 12:
+            if 0.5 * s < walk:  # the walk reaches this patch's edge
                 axes[2].axhline(0.5 * s, color=c, lw=0.8, ls=":")
         axes[0].set(ylabel="fall rate [-]", title="(a) fall rate", ylim=(-0.05, 1.05))
         axes[1].set(ylabel="contact-point slip on the patch [m/s]", title="(b) slip while on the patch")
@@ -98,8 +102,9 @@ def terrain_scale(data: RunsData) -> Section:
         F._figure_legend(fig, axes)
     sec.figure = F.FigureResult(
         "fig_sens_terrain_scale", "Terrain extent", fig,
-        "Extent of the uneven patch (square, Webots default 50 m): fall rate, contact-point slip while every foot is on "
-        "the patch, and distance walked in 20 s against the terrain z dimension; mean and 95 % bootstrap CI over "
+        f"Extent of the uneven patch (square, Webots default {default_size:g} m): fall rate, contact-point slip while "
+        f"every foot is on the patch, and distance walked in {'/'.join(f'{d:g}' for d in durations) or '?'} s against "
+        f"the terrain z dimension ({controllers_of(df)}); mean and 95 % bootstrap CI over {df.seed.nunique()} "
         "terrain seeds. The noise spans one base cell whatever the extent, so a smaller patch is steeper; the "
         "dotted lines mark the edge of patches shorter than the walk, beyond which the ground is a plane at the "
         "patch's minimum height.")

@@ -1,9 +1,0 @@
-name: gain-sensitivity-swing_kd
-description: "Part of gain-sensitivity: controller.swing_pd.kd at x0.5 and x2 of its default 16 (the default itself is the gain-sensitivity reference); proposed controller, flat and uneven (0.20 m), 5 seeds"
-base:
-  duration: 20.0
-  controller: {name: proposed}
-sweep:
-  controller.swing_pd.kd: [8, 32]
-  terrain: [flat, uneven]
-  seed: [0, 1, 2, 3, 4]
