@@ -66,6 +66,16 @@ EXPECTED = {
     "bool_seed_sweep.yaml": "sweep point (seed=True): seed: Input should be a number, not the boolean true",
     "number_for_bool.yaml": ":3: base.swing.liftoff_blend: Input should be true or false, not the number 1",
     "quoted_number.yaml": ":3: base.duration: Input should be a number, not the string '20'",
+    # issue 19: the zip and one-at-a-time sweep forms
+    "zip_unequal_lengths.yaml": ":2: zip: every zip axis needs the same number of values, got terrain.size_x 2, "
+                                "terrain.size_y 1",
+    "zip_repeated_row.yaml": ":2: zip: row 3 (seed=0, swing.mu=0.05) repeats row 1",
+    "axis_in_two_forms.yaml": ":5: zip.seed: also an axis of sweep",
+    "one_at_a_time_base_value.yaml": ":4: one_at_a_time.controller.vmc.k_h: value 4000.0 makes the base run",
+    "times_not_a_number.yaml": ":3: one_at_a_time.controller.name: times needs a number at this path of the base "
+                               "run, it is 'proposed'",
+    "one_at_a_time_bad_form.yaml": ":2: one_at_a_time: axis 'controller.vmc.k_vx': a list of values or "
+                                   "{times: [factors]}, got the keys factor",
 }
 
 

@@ -1,0 +1,3 @@
+name: oat-form
+one_at_a_time:
+  controller.vmc.k_vx: {factor: [2]}

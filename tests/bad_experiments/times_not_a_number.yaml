@@ -1,0 +1,3 @@
+name: oat-times
+one_at_a_time:
+  controller.name: {times: [2]}

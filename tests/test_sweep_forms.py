@@ -1,0 +1,121 @@
+"""Issue 19: the zip and one-at-a-time sweep forms, composed with the product sweep; the folded
+gain-sensitivity and terrain-scale experiments define the same runs as the files they replace."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+
+from repro.config.experiment import expand, grid_size, load_experiment, with_overrides
+from repro.config.files import ConfigError
+from repro.config.schema import RunConfig
+from repro.store.runstore import run_id
+
+DEFAULTS = RunConfig().controller  # the schema's gains: the reference of the gain sensitivity
+GAIN_PATHS = ("vmc.k_vx", "vmc.k_h", "vmc.k_vz", "vmc.k_psi_y", "vmc.k_omega_y", "vmc.k_omega_z", "swing_pd.kp",
+              "swing_pd.kd")
+
+
+def _gain(controller, path: str) -> float:
+    section, name = path.split(".")
+    return getattr(getattr(controller, section), name)
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_zip_varies_paths_together_and_composes_with_the_sweep(tmp_path):
+    exp = load_experiment(str(_write(tmp_path, "zipped", (
+        "name: zipped\nbase: {terrain: {kind: uneven}}\n"
+        "zip: {terrain.size_x: [10.0, 20.0, 30.0], terrain.size_y: [11.0, 21.0, 31.0]}\n"
+        "sweep: {seed: [0, 1]}\n"))))
+    runs = expand(exp)
+    assert grid_size(exp) == len(runs) == 3 * 2
+    pairs = {(r.config.terrain.size_x, r.config.terrain.size_y, r.config.seed) for r in runs}
+    assert pairs == {(x, x + 1.0, s) for x, s in itertools.product((10.0, 20.0, 30.0), (0, 1))}
+    assert all(set(r.axes) == {"seed", "terrain.size_x", "terrain.size_y"} for r in runs)
+
+
+def test_one_at_a_time_varies_each_path_alone_with_the_base_once(tmp_path):
+    exp = load_experiment(str(_write(tmp_path, "oat", (
+        "name: oat\nsweep: {seed: [0, 1, 2]}\n"
+        "one_at_a_time: {controller.vmc.k_vx: [100.0, 200.0], controller.swing_pd.kd: {times: [0.25]}}\n"))))
+    runs = expand(exp)
+    assert grid_size(exp) == len(runs) == 3 * (1 + 2 + 1)
+    k_vx, kd = DEFAULTS.vmc.k_vx, DEFAULTS.swing_pd.kd
+    seen = sorted((r.config.controller.vmc.k_vx, r.config.controller.swing_pd.kd) for r in runs if r.config.seed == 0)
+    assert seen == sorted([(k_vx, kd), (100.0, kd), (200.0, kd), (k_vx, kd * 0.25)])
+    # every run reports every one-at-a-time path, at the base value where it does not vary it
+    ref = [r for r in runs if r.config.seed == 1 and r.config.controller == DEFAULTS]
+    assert len(ref) == 1 and ref[0].axes == {"seed": 1, "controller.vmc.k_vx": k_vx, "controller.swing_pd.kd": kd}
+
+
+def test_all_three_forms_are_one_product(tmp_path):
+    exp = load_experiment(str(_write(tmp_path, "all-forms", (
+        "name: all-forms\nsweep: {seed: [0, 1], terrain: [flat, uneven]}\n"
+        "zip: {swing.mu: [0.0, 0.05], swing.step_length: [0.2, 0.25]}\n"
+        "one_at_a_time: {controller.vmc.k_h: {times: [0.5, 2]}}\n"))))
+    runs = expand(exp)
+    assert grid_size(exp) == len(runs) == (2 * 2) * 2 * 3
+    assert len({run_id(r.config) for r in runs}) == len(runs)
+
+
+def test_overrides_reach_every_form():
+    exp = with_overrides(load_experiment("gain-sensitivity"), seeds=2,
+                         sets=["one_at_a_time.controller.vmc.k_h={times: [3]}", "sweep.terrain=[flat]"])
+    assert grid_size(exp) == len(expand(exp)) == 2 * (1 + 2 * 7 + 1)
+    assert {r.config.controller.vmc.k_h for r in expand(exp)} == {DEFAULTS.vmc.k_h, 3 * DEFAULTS.vmc.k_h}
+    exp = with_overrides(load_experiment("terrain-scale"), sets=["zip.terrain.size_x=[8.0, 9.0]",
+                                                                 "zip.terrain.size_y=[8.0, 9.0]"])
+    assert {r.config.terrain.size_x for r in expand(exp)} == {8.0, 9.0}
+    with pytest.raises(ConfigError, match="zip: every zip axis needs the same number of values"):
+        with_overrides(load_experiment("terrain-scale"), sets=["zip.terrain.size_x=[8.0]"])
+
+
+def test_gain_sensitivity_is_one_gain_at_a_time_around_the_schema_defaults():
+    runs = expand(load_experiment("gain-sensitivity"))
+    assert len(runs) == 2 * 5 * (1 + 2 * len(GAIN_PATHS))
+    variants: dict[str, set[float]] = {p: set() for p in GAIN_PATHS}
+    for r in runs:
+        changed = [p for p in GAIN_PATHS if _gain(r.config.controller, p) != _gain(DEFAULTS, p)]
+        assert len(changed) <= 1
+        for p in changed:
+            variants[p].add(_gain(r.config.controller, p) / _gain(DEFAULTS, p))
+    assert variants == {p: {0.5, 2.0} for p in GAIN_PATHS}
+
+
+# The files the folded experiments replace (as they were before issue 19), two of them: the same
+# resolved configs give the same run ids.
+OLD_K_H = """name: old-gain-sensitivity-k_h
+base:
+  duration: 20.0
+  controller: {name: proposed}
+sweep:
+  controller.vmc.k_h: [2000, 8000]
+  terrain: [flat, uneven]
+  seed: [0, 1, 2, 3, 4]
+"""
+OLD_SCALE_10 = """name: old-terrain-scale-10
+base:
+  duration: 20.0
+  controller: {name: proposed}
+  terrain: {kind: uneven, size_x: 10.0, size_y: 10.0}
+sweep:
+  terrain.height: [0.20, 0.22, 0.24, 0.26, 0.28, 0.30]
+  seed: [0, 1, 2]
+"""
+
+
+def test_folded_experiments_keep_the_run_ids(tmp_path):
+    gains = {run_id(r.config) for r in expand(load_experiment("gain-sensitivity"))}
+    old = {run_id(r.config) for r in expand(load_experiment(str(_write(tmp_path, "old-k-h", OLD_K_H))))}
+    assert len(old) == 20 and old <= gains
+    scale = {run_id(r.config) for r in expand(load_experiment("terrain-scale"))}
+    old = {run_id(r.config) for r in expand(load_experiment(str(_write(tmp_path, "old-10", OLD_SCALE_10))))}
+    assert len(old) == 18 and old <= scale
+    assert len(scale) == 4 * 18
