@@ -430,10 +430,10 @@ class ExperimentConfig(Strict):
     def _values_or_times(cls, axes: Any) -> Any:
         for axis, v in axes.items() if isinstance(axes, dict) else ():  # one message, not one per union member
             if isinstance(v, dict) and set(v) != {"times"}:
-                raise ValueError(f"one_at_a_time axis '{axis}': a list of values or {{times: [factors]}}, "
+                raise ValueError(f"axis '{axis}': a list of values or {{times: [factors]}}, "
                                  f"got the keys {', '.join(map(str, v))}")
             if not isinstance(v, (dict, list)):
-                raise ValueError(f"one_at_a_time axis '{axis}': a list of values or {{times: [factors]}}, "
+                raise ValueError(f"axis '{axis}': a list of values or {{times: [factors]}}, "
                                  f"got {v!r}")
         return axes
 
