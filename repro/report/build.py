@@ -21,6 +21,7 @@ from repro.report.claims import (
 )  # fmt: skip
 from repro.report.data import EXPERIMENTS, Missing, RunsData, load_runs, run_command
 from repro.report.sensitivity import build_sensitivity, findings_markdown, sections_markdown
+from repro.report.sensitivity.common import experiment_config, push_words
 from repro.report.tables import (
     claims_by_case_table, claims_by_foot_table, claims_table, comparison_table, stop_time_table, sweep_table, write_table,
 )
@@ -82,6 +83,21 @@ def _provenance_md(data: RunsData) -> str:
         f"- platform: {values('platform')}",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _comparison_foot() -> str:
+    """The foot half-width of the controller comparison's runs (its file, the schema default if it sets none)."""
+    exp = experiment_config("controller-comparison")
+    return f"{exp.base.robot.foot.half_width:g}" if exp is not None else "?"
+
+
+def _push_protocol() -> str:
+    """'10 s on flat ground, one push: a constant force ...': the push experiment's base run."""
+    exp = experiment_config(PUSH_EXPERIMENT)
+    if exp is None:
+        return "one push"
+    ground = exp.base.terrain.kind if hasattr(exp.base.terrain, "kind") else str(exp.base.terrain)
+    return f"{exp.base.duration:g} s on {ground} ground, one push: {push_words(PUSH_EXPERIMENT)}"
 
 
 def _figure_md(fr: F.FigureResult | None, name: str, why_missing: str) -> str:
@@ -187,12 +203,13 @@ def build_report(runs_dir: Path, out_dir: Path, claims_path: Path | None = None)
            "**inconclusive**: the interval straddles the margin. n: pairs, or runs of a vs b.\n", cmd]
     md += ["### Verdict by foot half-width\n", f"The headline claims (those with checks on "
            f"`controller-comparison`) evaluated by the same rule on the `{FOOT_EXPERIMENT}` runs at each "
-           f"`{FOOT_AXIS.removeprefix('axis_')}` (the comparison itself uses 0.08 m, assumption A-foot). Each "
+           f"`{FOOT_AXIS.removeprefix('axis_')}` (the comparison itself uses {_comparison_foot()} m, assumption "
+           "A-foot). Each "
            "cell: the claim's verdict, then the effect [95 % interval] and n of its check(s). CSV: "
            "[tables/claims_by_foot.csv](tables/claims_by_foot.csv)\n", fmd_w]
     md += ["### Verdict under pushes\n", f"The flat-ground headline claims evaluated by the same rule on the "
-           f"`{PUSH_EXPERIMENT}` runs (10 s on flat ground, one push at a random time in 5-6 s, the same per seed at "
-           "every impulse), per push direction and impulse; 0 N s is the same protocol without a push. CSV: "
+           f"`{PUSH_EXPERIMENT}` runs ({_push_protocol()}, the same per seed at every impulse), per push direction "
+           "and impulse; 0 N s is the same protocol without a push. CSV: "
            "[tables/claims_under_pushes.csv](tables/claims_under_pushes.csv)\n", pmd_p]
     md += ["### Findings: what the results depend on\n", "One row per sensitivity experiment (details in "
            "[Sensitivity](#sensitivity-what-the-results-depend-on)); the numbers are computed from the runs.\n", fmd]

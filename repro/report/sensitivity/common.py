@@ -63,6 +63,23 @@ def patch_words(df: pd.DataFrame) -> str:
     return "/".join(f"{x:g}" for x in sizes) + " m patch" + (" (the Webots default)" if sizes == [default] else "")
 
 
+def ground_words(df: pd.DataFrame) -> str:
+    """'flat ground' / 'uneven ground' / 'flat and uneven ground': the terrain kinds of a section's runs."""
+    kinds = list(dict.fromkeys(df.terrain_kind.dropna())) if len(df) and "terrain_kind" in df.columns else []
+    return " and ".join(kinds) + " ground" if kinds else "ground"
+
+
+def push_words(experiment: str) -> str:
+    """'a constant force for 0.1 s starting at a random time in 5-6 s': the push of an experiment's base run."""
+    exp = experiment_config(experiment)
+    spec = exp.base.randomize.push if exp is not None and exp.base.randomize is not None else None
+    if spec is None:
+        return "one push"
+    t = spec.time_s
+    when = f"at a random time in {t.low:g}-{t.high:g} s" if t.low != t.high else f"at {t.low:g} s"
+    return f"a constant force for {spec.duration_s:g} s starting {when}"
+
+
 def controllers_of(df: pd.DataFrame) -> str:
     """'proposed controller' (the controller names of a section's runs, for captions)."""
     names = list(dict.fromkeys(df.controller)) if len(df) and "controller" in df.columns else []

@@ -7,11 +7,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from repro.config.schema import FootConfig
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import (
-    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, durations_words, patch_words,
-    terrains,
+    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, durations_words,
+    experiment_config, patch_words, terrains,
 )
 from repro.report.stats import Estimate
 from repro.report.tables import _md
@@ -30,6 +31,12 @@ def _foot_frame(data: RunsData) -> pd.DataFrame:
     if len(sph):
         parts.append(sph.assign(foot_w=0.0))  # 0 = sphere (point-like foot)
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+
+def _foot_radius(experiment: str) -> str:
+    """The foot radius of an experiment's base run, '?' if its file does not load."""
+    exp = experiment_config(experiment)
+    return f"{exp.base.robot.foot.radius:g}" if exp is not None else "?"
 
 
 def _foot_label(w: float) -> str:
@@ -61,8 +68,10 @@ def foot_shape(data: RunsData) -> Section:
                              f"{_num(ests['roll_rms_deg'].mean, 2)}°")
             body.append(cells)
     tdf = pd.DataFrame(rows)
+    radius = {name: _foot_radius(name) for name in ("foot-shape-sphere", "foot-shape")}
     md = ("Cells: falls/runs; forward speed; roll RMS (means over the runs that did not fall). Foot: sphere "
-          "(radius 0.03 m) or cylinder across the body (radius 0.03 m) of the given half-width [m].\n\n"
+          f"(radius {radius['foot-shape-sphere']} m) or cylinder across the body (radius {radius['foot-shape']} m) "
+          "of the given half-width [m].\n\n"
           + _md(["terrain", "foot"] + [CONTROLLERS[c] for c in ctrls], body))
     sec.table = (tdf, md)
 
@@ -117,11 +126,13 @@ def foot_shape(data: RunsData) -> Section:
                      + (f"{smallest:.2f} m" if safe else "none of those tested") + " (falls by half-width, flat / "
                      "uneven: " + "; ".join(f"{w:.2f} m {_kn(cell('proposed', 'flat', w))} / "
                                              f"{_kn(cell('proposed', 'uneven', w))}" for w in widths) + ").")
-        if 0.08 in [round(w, 9) for w in widths]:
-            g = cell("proposed", "flat", 0.08)
+        default_w = FootConfig().half_width  # the schema's foot, that of every other experiment
+        if round(default_w, 9) in [round(w, 9) for w in widths]:
+            g = cell("proposed", "flat", default_w)
             v, r = _est(g, "mean_forward_speed_mps"), _est(g, "roll_rms_deg")
             sec.numbers.update(default_speed_flat=v.mean, default_roll_flat=r.mean)
-            words.append(f"At the default 0.08 m on flat ground it walks {_ci(v, 3)} m/s with roll RMS {_ci(r, 2)} deg.")
+            words.append(f"At the default {default_w:.2f} m on flat ground it walks {_ci(v, 3)} m/s with roll RMS "
+                         f"{_ci(r, 2)} deg.")
     sec.finding = " ".join(words)
     return sec
 

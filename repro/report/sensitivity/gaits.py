@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from repro.metrics.events import IMPACT_WINDOW_S
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _rate
@@ -64,7 +65,7 @@ def stop_time(data: RunsData) -> Section:
         f"Stop time T_p = μT_y (eq. 3), proposed controller on flat ground, with the paper's timed gait and with "
         f"stance on contact: (a) the fraction of touchdowns after the stop segment has begun (where it can act), "
         f"(b) the foot's vertical speed at the first physics step of contact, (c) the touchdown force peak "
-        f"(30 ms window) minus the leg's steady stance load, (d) the peak force rate; every run (dots) and the "
+        f"({IMPACT_WINDOW_S * 1e3:g} ms window) minus the leg's steady stance load, (d) the peak force rate; every run (dots) and the "
         f"mean with its 95 % bootstrap CI (n = {n.min()}-{n.max()} seeds); μ = 0 is the composite cycloid of ref. [12].")
     m05 = next((m for m in mus if abs(m - 0.05) < 1e-9), None)
     if 0.0 in mus and m05 is not None:

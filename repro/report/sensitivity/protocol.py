@@ -10,7 +10,10 @@ import pandas as pd
 
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
-from repro.report.sensitivity.common import Section, _ci, _close, _errorbar, _est, _kn, _rate
+from repro.config.schema import RunConfig
+from repro.report.sensitivity.common import (
+    Section, _ci, _close, _errorbar, _est, _kn, _rate, durations_words, experiment_config, ground_words, push_words,
+)
 from repro.report.tables import _md
 
 DIRECTIONS = (("sagittal", "(a) sagittal push (±x)"), ("lateral", "(b) lateral push (±y)"))
@@ -57,13 +60,13 @@ def push_recovery(data: RunsData) -> Section:
                             capsize=2.5, label=CONTROLLERS[c])
             ax.set(xlabel="push impulse [N s]", title=title, ylim=(-0.05, 1.05))
             ax.set_xticks(impulses)
-        axes[0].set_ylabel("survival (10 s, no fall) [-]")
+        axes[0].set_ylabel(f"survival ({durations_words(df)} s, no fall) [-]")
         F._figure_legend(fig, axes)
     n = df.groupby(["direction", "controller", "impulse"]).size()
     sec.figure = F.FigureResult(
         "fig_sens_push_recovery", "Push recovery", fig,
-        f"Survival against the impulse of one push on the trunk (a constant force for 0.1 s starting at a random "
-        f"time in 5-6 s, the same per seed at every impulse and for every controller), flat ground, nominal "
+        f"Survival against the impulse of one push on the trunk ({push_words('push-recovery')}, the same per seed "
+        f"at every impulse and for every controller), {ground_words(df)}, nominal "
         f"randomized conditions; the fraction of runs that did not fall, with its 95 % bootstrap CI "
         f"(n = {n.min()}-{n.max()} seeds per point).")
     words = []
@@ -161,10 +164,14 @@ def latency(data: RunsData) -> Section:
         ax.set(xlabel="control latency [ms]", ylabel="fall rate [-]", ylim=(-0.05, 1.05))
         ax.set_xticks(lats)
         ax.legend(loc="upper left", frameon=False)
+    exp = experiment_config("latency")
+    physics = (exp.base if exp is not None else RunConfig()).physics  # latencies in steps of its timestep
+    steps = " or ".join(f"{lat / (1e3 * physics.timestep):g}" for lat in lats)
     sec.figure = F.FigureResult(
         "fig_sens_latency", "Control latency", fig,
-        "Fall rate against a fixed control latency (0, 1 or 2 physics steps; 5 ms is a whole 200 Hz control "
-        "period), flat ground, nominal randomized conditions otherwise, mean and 95 % bootstrap CI over seeds.")
+        f"Fall rate against a fixed control latency ({steps} physics steps of {1e3 * physics.timestep:g} ms; "
+        f"{1e3 / physics.control_hz:g} ms is a whole {physics.control_hz:g} Hz control period), {ground_words(df)}, "
+        "nominal randomized conditions otherwise, mean and 95 % bootstrap CI over seeds.")
     sec.numbers.update({f"falls_{c}_{lat:g}ms": est[c, lat].mean for c in ctrls for lat in lats})
     sec.finding = "; ".join(
         f"{CONTROLLERS[c]}: fall rate " + ", ".join(f"{est[c, lat].mean:.2f} at {lat:g} ms" for lat in lats)
