@@ -289,3 +289,19 @@ def test_captions_take_terrain_patch_and_duration_from_the_runs(data):
     vmc = RunConfig().controller.vmc
     assert f"(default {vmc.k_phi_x:g} / {vmc.k_omega_x:g})" in sec.figure.caption and "3 x 3 grid" in sec.figure.caption
     plt.close(sec.figure.fig)
+
+
+def test_coverage_counts_the_one_at_a_time_points(tmp_path):
+    """A store with only the reference runs of gain-sensitivity: the note counts the experiment's points
+    (sweep grid x one-at-a-time variants) and names the values without runs."""
+    from repro.config.experiment import expand, load_experiment
+
+    named = S.gains()
+    rows = [dict(r, seed=s, axis_seed=s) for r in _gain_rows(named) for s in range(5) if r["seed"] == 0]
+    _write(tmp_path, "gain-sensitivity", [r for r in rows if all(r[f"axis_{g.path}"] == g.default
+                                                                 for g in named.values())])
+    notes = [n for n in load_runs(tmp_path, S.EXPERIMENTS).notes if n.startswith("gain-sensitivity:")]
+    total = len(expand(load_experiment("gain-sensitivity")))
+    k_vx = named["k_vx"]
+    assert len(notes) == 1 and f"10 of the {total} sweep points" in notes[0]
+    assert f"controller.vmc.k_vx = {k_vx.values[0]}, {k_vx.values[1]}" in notes[0]

@@ -7,7 +7,6 @@ only the newest code version. Runs with status `error` or `diverged` are counted
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from dataclasses import dataclass, field
