@@ -12,7 +12,9 @@ import pandas as pd
 from repro.metrics.events import IMPACT_WINDOW_S
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
-from repro.report.sensitivity.common import Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _rate
+from repro.report.sensitivity.common import (
+    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _rate, controllers_of, ground_words,
+)
 from repro.report.stats import bootstrap_ci, bootstrap_diff, metric_values
 from repro.report.tables import _md
 
@@ -62,11 +64,11 @@ def stop_time(data: RunsData) -> Section:
     n = df.groupby(["on_contact", "mu"]).size()
     sec.figure = F.FigureResult(
         "fig_sens_stop_time", "Stop time", fig,
-        f"Stop time T_p = μT_y (eq. 3), proposed controller on flat ground, with the paper's timed gait and with "
-        f"stance on contact: (a) the fraction of touchdowns after the stop segment has begun (where it can act), "
+        f"Stop time T_p = μT_y (eq. 3), {controllers_of(df)} on {ground_words(df)}, with the paper's timed gait and "
+        f"with stance on contact: (a) the fraction of touchdowns after the stop segment has begun (where it can act), "
         f"(b) the foot's vertical speed at the first physics step of contact, (c) the touchdown force peak "
-        f"({IMPACT_WINDOW_S * 1e3:g} ms window) minus the leg's steady stance load, (d) the peak force rate; every run (dots) and the "
-        f"mean with its 95 % bootstrap CI (n = {n.min()}-{n.max()} seeds); μ = 0 is the composite cycloid of ref. [12].")
+        f"({IMPACT_WINDOW_S * 1e3:g} ms window) minus the leg's steady stance load, (d) the peak force rate; every run "
+        f"(dots) and the mean with its 95 % bootstrap CI (n = {n.min()}-{n.max()} seeds); μ = 0 is the composite cycloid of ref. [12].")
     m05 = next((m for m in mus if abs(m - 0.05) < 1e-9), None)
     if 0.0 in mus and m05 is not None:
         words = []
@@ -127,7 +129,7 @@ def pace_gait(data: RunsData) -> Section:
         F._figure_legend(fig, axes)
     sec.figure = F.FigureResult(
         "fig_sens_pace_gait", "Pace gait", fig,
-        "Trot against pace, proposed controller on flat ground: fall rate, forward speed and roll RMS (runs that "
+        f"Trot against pace, {controllers_of(df)} on {ground_words(df)}: fall rate, forward speed and roll RMS (runs that "
         "did not fall) and distance walked, mean and 95 % bootstrap CI over seeds. Pace makes Q of eqs. 16-20 "
         "singular; its forces are solved by least squares.")
     words = []
