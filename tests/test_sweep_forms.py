@@ -119,3 +119,12 @@ def test_folded_experiments_keep_the_run_ids(tmp_path):
     old = {run_id(r.config) for r in expand(load_experiment(str(_write(tmp_path, "old-10", OLD_SCALE_10))))}
     assert len(old) == 18 and old <= scale
     assert len(scale) == 4 * 18
+
+
+def test_the_run_limit_counts_every_form(tmp_path):
+    path = _write(tmp_path, "big", "name: big\nsweep: {seed: [0, 1, 2]}\n"
+                                   "one_at_a_time: {controller.vmc.k_vx: [1.0, 2.0, 3.0]}\n")
+    with pytest.raises(ConfigError, match=r":2: sweep: 12 runs \(3 seed x 4 one-at-a-time points\), more than the "
+                                          r"limit of 10"):
+        load_experiment(str(path), max_runs=10)
+    assert len(expand(load_experiment(str(path), max_runs=12), max_runs=12)) == 12

@@ -103,7 +103,7 @@ def check_grid(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | Non
     n = grid_size(exp)
     if n > max_runs:
         form = next(f for f in FORMS if getattr(exp, f))
-        n_sweep, n_zip, n_oat = _form_sizes(exp)
+        _, n_zip, n_oat = _form_sizes(exp)
         sizes = " x ".join([*(f"{len(v)} {a}" for a, v in exp.sweep.items()),
                             *([f"{n_zip} zip rows"] if exp.zip else []),
                             *([f"{n_oat} one-at-a-time points"] if exp.one_at_a_time else [])])
