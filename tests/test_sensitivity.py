@@ -281,9 +281,9 @@ def test_captions_take_terrain_patch_and_duration_from_the_runs(data):
     assert patch_words(df) == "20 m patch" and durations_words(df) == "12"
     default = UnevenTerrain.model_fields["size_x"].default
     df = pd.DataFrame([{**BASE, **_uneven(0.2, default)}])
-    assert patch_words(df) == f"{default:g} m patch (the Webots default)"
+    assert patch_words(df) == f"{default:g} m patch, the Webots default"
     sec = S.robustness_map(data)  # the fixture: 20 s runs on the default patch
-    assert f"{default:g} m patch (the Webots default)" in sec.figure.caption and "in the 20 s run" in sec.figure.caption
+    assert f"{default:g} m patch, the Webots default" in sec.figure.caption and "in the 20 s run" in sec.figure.caption
     plt.close(sec.figure.fig)
     sec = S.roll_gains(data)  # the default of the grid comes from the schema
     vmc = RunConfig().controller.vmc

@@ -45,6 +45,11 @@ def terrains(df: pd.DataFrame) -> tuple[tuple[str, str], ...]:
                                else "uneven"))
 
 
+def or_words(items: list[str]) -> str:
+    """'0, 1 or 2'."""
+    return ", ".join(items[:-1]) + " or " + items[-1] if len(items) > 1 else "".join(items)
+
+
 def durations_words(df: pd.DataFrame) -> str:
     """'20' (the run durations of a section's runs, in seconds, for captions)."""
     col = pd.to_numeric(df.duration_s, errors="coerce").dropna() if "duration_s" in df.columns else []
@@ -52,15 +57,16 @@ def durations_words(df: pd.DataFrame) -> str:
 
 
 def patch_words(df: pd.DataFrame) -> str:
-    """'50 m patch (the Webots default)': the uneven patch extents of a section's runs."""
+    """'50 m patch, the Webots default': the uneven patch extents of a section's runs."""
     from repro.config.schema import UnevenTerrain
 
-    col = df.terrain_size_x[df.terrain_kind == "uneven"] if {"terrain_size_x", "terrain_kind"} <= set(df.columns) else []
+    has = {"terrain_size_x", "terrain_kind"} <= set(df.columns)
+    col = df.terrain_size_x[df.terrain_kind == "uneven"] if has else []
     sizes = sorted({float(x) for x in pd.to_numeric(col, errors="coerce").dropna()}, reverse=True)
     if not sizes:
         return "patch"
     default = UnevenTerrain.model_fields["size_x"].default
-    return "/".join(f"{x:g}" for x in sizes) + " m patch" + (" (the Webots default)" if sizes == [default] else "")
+    return "/".join(f"{x:g}" for x in sizes) + " m patch" + (", the Webots default" if sizes == [default] else "")
 
 
 def ground_words(df: pd.DataFrame) -> str:

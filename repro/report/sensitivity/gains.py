@@ -14,8 +14,8 @@ from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.config.schema import ExperimentConfig, RunConfig
 from repro.report.sensitivity.common import (
-    Section, _alive, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, base_value, controllers_of, experiment_config,
-    terrains,
+    Section, _alive, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, base_value, controllers_of,
+    experiment_config, or_words, terrains,
 )
 from repro.report.stats import NO_DATA, Estimate, bootstrap_diff, metric_values
 from repro.report.tables import _md
@@ -225,7 +225,7 @@ def gains(exp: ExperimentConfig | None = None) -> dict[str, Gain]:
 
 def _times(factors: list[float]) -> str:
     """'halved or doubled' in figures' words: 'multiplied by 0.5 or 2'."""
-    return "multiplied by " + " or ".join(f"{f:g}" for f in factors)
+    return "multiplied by " + or_words([f"{f:g}" for f in factors])
 
 
 def gain_sensitivity(data: RunsData, exp: ExperimentConfig | None = None) -> Section:

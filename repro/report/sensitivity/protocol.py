@@ -12,7 +12,8 @@ from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.config.schema import RunConfig
 from repro.report.sensitivity.common import (
-    Section, _ci, _close, _errorbar, _est, _kn, _rate, durations_words, experiment_config, ground_words, push_words,
+    Section, _ci, _close, _errorbar, _est, _kn, _rate, durations_words, experiment_config, ground_words, or_words,
+    push_words,
 )
 from repro.report.tables import _md
 
@@ -166,7 +167,7 @@ def latency(data: RunsData) -> Section:
         ax.legend(loc="upper left", frameon=False)
     exp = experiment_config("latency")
     physics = (exp.base if exp is not None else RunConfig()).physics  # latencies in steps of its timestep
-    steps = " or ".join(f"{lat / (1e3 * physics.timestep):g}" for lat in lats)
+    steps = or_words([f"{lat / (1e3 * physics.timestep):g}" for lat in lats])
     sec.figure = F.FigureResult(
         "fig_sens_latency", "Control latency", fig,
         f"Fall rate against a fixed control latency ({steps} physics steps of {1e3 * physics.timestep:g} ms; "
