@@ -7,10 +7,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from repro.config.schema import FootConfig
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import (
-    TERRAINS, Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate,
+    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, durations_words,
+    experiment_config, patch_words, terrains,
 )
 from repro.report.stats import Estimate
 from repro.report.tables import _md
@@ -31,6 +33,12 @@ def _foot_frame(data: RunsData) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
+def _foot_radius(experiment: str) -> str:
+    """The foot radius of an experiment's base run, '?' if its file does not load."""
+    exp = experiment_config(experiment)
+    return f"{exp.base.robot.foot.radius:g}" if exp is not None else "?"
+
+
 def _foot_label(w: float) -> str:
     return "sphere" if w == 0 else f"{w:.2f}"
 
@@ -41,11 +49,12 @@ def foot_shape(data: RunsData) -> Section:
     if len(df) == 0:
         return sec
     feet = sorted(df.foot_w.unique())
+    ters = terrains(df)
     ctrls = [c for c in CONTROLLERS if (df.controller == c).any()]
     metrics = (("fell", "fall rate [-]", False), ("mean_forward_speed_mps", "forward speed [m/s]", True),
                ("roll_rms_deg", "roll RMS [deg]", True))
     rows, body = [], []
-    for terrain, tlabel in TERRAINS:
+    for terrain, tlabel in ters:
         for w in feet:
             cells = [tlabel, _foot_label(w)]
             for c in ctrls:
@@ -59,15 +68,17 @@ def foot_shape(data: RunsData) -> Section:
                              f"{_num(ests['roll_rms_deg'].mean, 2)}°")
             body.append(cells)
     tdf = pd.DataFrame(rows)
+    radius = {name: _foot_radius(name) for name in ("foot-shape-sphere", "foot-shape")}
     md = ("Cells: falls/runs; forward speed; roll RMS (means over the runs that did not fall). Foot: sphere "
-          "(radius 0.03 m) or cylinder across the body (radius 0.03 m) of the given half-width [m].\n\n"
+          f"(radius {radius['foot-shape-sphere']} m) or cylinder across the body (radius {radius['foot-shape']} m) "
+          "of the given half-width [m].\n\n"
           + _md(["terrain", "foot"] + [CONTROLLERS[c] for c in ctrls], body))
     sec.table = (tdf, md)
 
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(2, 3, figsize=(7.2, 5.4), sharex=True, layout="constrained")
         xs = np.arange(len(feet))
-        for r, (terrain, tlabel) in enumerate(TERRAINS):
+        for r, (terrain, tlabel) in enumerate(ters):
             for k, c in enumerate(ctrls):
                 t = tdf[(tdf.terrain == terrain) & (tdf.controller == c)]
                 for col, (m, ylabel, _) in enumerate(metrics):
@@ -95,7 +106,7 @@ def foot_shape(data: RunsData) -> Section:
 
     words = []
     if 0.0 in feet:
-        p = [cell("proposed", t, 0.0) for t, _ in TERRAINS]
+        p = [cell("proposed", t, 0.0) for t, _ in ters]
         sec.numbers.update(sphere_fall_flat=_rate(p[0]).mean, sphere_fall_uneven=_rate(p[1]).mean)
         words.append(f"With sphere (point-like) feet the proposed controller fell in {_kn(p[0])} runs on flat "
                      f"ground and {_kn(p[1])} on uneven ground"
@@ -107,7 +118,7 @@ def foot_shape(data: RunsData) -> Section:
     widths = [w for w in feet if w > 0]
     if widths:
         safe = [w for w in widths if all(_falls(cell("proposed", t, w))[0] == 0 and len(cell("proposed", t, w))
-                                          for t, _ in TERRAINS)]
+                                          for t, _ in ters)]
         smallest = min(safe) if safe else float("nan")
         sec.numbers["proposed_smallest_safe_width"] = smallest
         words.append("With cylinder feet the smallest half-width at which the proposed controller fell in none of "
@@ -115,11 +126,13 @@ def foot_shape(data: RunsData) -> Section:
                      + (f"{smallest:.2f} m" if safe else "none of those tested") + " (falls by half-width, flat / "
                      "uneven: " + "; ".join(f"{w:.2f} m {_kn(cell('proposed', 'flat', w))} / "
                                              f"{_kn(cell('proposed', 'uneven', w))}" for w in widths) + ").")
-        if 0.08 in [round(w, 9) for w in widths]:
-            g = cell("proposed", "flat", 0.08)
+        default_w = FootConfig().half_width  # the schema's foot, that of every other experiment
+        if round(default_w, 9) in [round(w, 9) for w in widths]:
+            g = cell("proposed", "flat", default_w)
             v, r = _est(g, "mean_forward_speed_mps"), _est(g, "roll_rms_deg")
             sec.numbers.update(default_speed_flat=v.mean, default_roll_flat=r.mean)
-            words.append(f"At the default 0.08 m on flat ground it walks {_ci(v, 3)} m/s with roll RMS {_ci(r, 2)} deg.")
+            words.append(f"At the default {default_w:.2f} m on flat ground it walks {_ci(v, 3)} m/s with roll RMS "
+                         f"{_ci(r, 2)} deg.")
     sec.finding = " ".join(words)
     return sec
 
@@ -136,6 +149,7 @@ def robustness_map(data: RunsData) -> Section:
     df = df.assign(w=pd.to_numeric(df[cw]), h=pd.to_numeric(df[ch]))
     hs, ws = sorted(df.h.unique()), sorted(df.w.unique())
     ctrls = [c for c in CONTROLLERS if (df.controller == c).any()]
+    run_s = durations_words(df)
     grid: dict[str, np.ndarray] = {}
     rows, body = [], []
     for c in ctrls:
@@ -175,11 +189,11 @@ def robustness_map(data: RunsData) -> Section:
             ax.grid(False)
         axes[0, 0].set_yticks(range(len(ws)), [f"{w:.2f}" for w in ws])
         axes[0, 0].set_ylabel("foot half-width [m]")
-        fig.colorbar(im, ax=axes[0].tolist(), label="success rate (no fall in 20 s) [-]", shrink=0.9)
+        fig.colorbar(im, ax=axes[0].tolist(), label=f"success rate (no fall in {run_s} s) [-]", shrink=0.9)
     sec.figure = F.FigureResult(
         "fig_sens_robustness_map", "Robustness map", fig,
-        "Success rate (no fall in the 20 s run) over terrain z dimension x cylinder-foot half-width, one map per "
-        "controller (uneven terrain, 50 m Webots patch); cells: successes / runs.")
+        f"Success rate (no fall in the {run_s} s run) over terrain z dimension x cylinder-foot half-width, one map per "
+        f"controller (uneven terrain, {patch_words(df)}); cells: successes / runs.")
     words = []
     for c in ctrls:
         g = df[df.controller == c]
