@@ -156,6 +156,39 @@ def assumptions(as_json: Annotated[bool, typer.Option("--json")] = False) -> Non
     out.print(table)
 
 
+@app.command()
+def tune(
+    spec: Annotated[str, typer.Argument(help="tuning spec name in experiments/tune/ or a path to a .yaml file")],
+    trials: Annotated[Optional[int], typer.Option(help="completed trials of the study (default: the spec's)")] = None,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", help="parallel runs (default and most: cores)")] = None,
+    executor: Annotated[str, typer.Option(help="local | ray")] = "local",
+    address: Annotated[Optional[str], typer.Option(help="Ray cluster address (auto | HOST:PORT)")] = None,
+    study_dir: Annotated[Optional[Path], typer.Option("--study-dir", help="SQLite study folder (default: OUT/.tune)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", help="run store folder")] = DEFAULT_RUNS,
+    gains_dir: Annotated[Optional[Path], typer.Option("--gains-dir", help="where the overlay goes (default: experiments/gains)")] = None,
+) -> None:
+    """Tune a controller with Optuna on training seeds; resumes a killed study; writes experiments/gains/tuned-SPEC.yaml."""
+    from repro.config.files import ConfigError
+    from repro.store.execute import default_jobs, max_jobs
+
+    if jobs is not None and jobs < 1:
+        _fail(f"--jobs {jobs}: must be at least 1")
+    try:
+        from repro.tune import tune as run_tune
+
+        lines = run_tune(spec, out_dir, min(jobs or default_jobs(), max_jobs()) if not address else (jobs or default_jobs()),
+                         trials, study_dir, executor, address, gains_dir, err)
+    except ConfigError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        err.print(Text("interrupted: rerun `repro tune` to resume"), highlight=False, soft_wrap=True)
+        raise typer.Exit(130)
+    except (ImportError, ConnectionError, ValueError, OSError) as exc:
+        _fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    for line in lines:
+        out.print(Text(line), highlight=False, soft_wrap=True)
+
+
 # --- commands of the recording, report and benchmark modules (each imports its module lazily) ---
 
 

@@ -16,7 +16,9 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from repro.config.files import EXPERIMENTS_DIR, ConfigError, file_key, parse_yaml, read_yaml_lines, resolve_named
+from repro.config.files import (
+    EXPERIMENTS_DIR, ConfigError, apply_overlays, file_key, parse_yaml, read_yaml_lines, resolve_named,
+)
 from repro.config.randomize import with_drawn_conditions
 from repro.config.schema import ExperimentConfig, RunConfig
 
@@ -116,6 +118,8 @@ def _load_experiment(path: Path, key: Path, max_runs: int, _stack: tuple[Path, .
     data, lines = read_yaml_lines(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of experiment fields, got {type(data).__name__}")
+    data, overlay_files = apply_overlays(data, str(path), lines)  # `overlays:` -> merged into base
+    files += overlay_files
     try:
         exp = ExperimentConfig.model_validate(data)
     except ValidationError as exc:

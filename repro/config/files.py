@@ -17,6 +17,7 @@ import yaml
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 EXPERIMENTS_DIR = PROJECT_ROOT / "experiments"
 TERRAINS_DIR = PROJECT_ROOT / "terrains"
+GAINS_DIR = EXPERIMENTS_DIR / "gains"  # overlays (e.g. `repro tune`'s tuned gains) that experiments apply
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
 
@@ -207,3 +208,36 @@ def file_key(path: Path) -> tuple:
     """What identifies a file's version for a cache: (size, mtime_ns, inode)."""
     st = path.stat()
     return (st.st_size, st.st_mtime_ns, st.st_ino)
+
+
+def _deep_merge(into: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    for k, v in over.items():
+        into[k] = _deep_merge(into[k], v) if isinstance(v, dict) and isinstance(into.get(k), dict) else copy.deepcopy(v)
+    return into
+
+
+def apply_overlays(data: dict[str, Any], source: str, lines: dict[tuple, int]) -> tuple[dict[str, Any], list[tuple]]:
+    """An experiment's `overlays: [name, ...]` (files in experiments/gains/) deep-merged over its `base`, in
+    order (an overlay wins over the base); the key is removed. Returns the data and the (path, file_key) read."""
+    if "overlays" not in data:
+        return data, []
+    names, line = data["overlays"], lines.get(("overlays",))
+    where = f"{source}:{line}" if line else source
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ConfigError(f"{where}: overlays: must be a list of names from experiments/gains/")
+    data = {k: v for k, v in data.items() if k != "overlays"}
+    base = copy.deepcopy(data.get("base") or {})
+    if not isinstance(base, dict):
+        return data, []  # the schema reports the bad base
+    files = []
+    for name in names:
+        if not _NAME.match(name) or not (path := GAINS_DIR / f"{name}.yaml").is_file():
+            known = ", ".join(sorted(p.stem for p in GAINS_DIR.glob("*.yaml"))) or "none"
+            raise ConfigError(f"{where}: overlays: unknown overlay '{name}' (known: {known})")
+        over = read_yaml(path)
+        if not isinstance(over, dict):
+            raise ConfigError(f"{path}: an overlay must be a mapping of RunConfig fields")
+        base = _deep_merge(base, over)
+        files.append((path.resolve(), file_key(path)))
+    data["base"] = base
+    return data, files
