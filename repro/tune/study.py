@@ -95,7 +95,8 @@ def recover(study: optuna.Study) -> int:
         if _alive(t):
             continue
         study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
-        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
+        if t.params:  # killed after its suggestion (not between ask and suggest): ask that point again
+            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
         n += 1
     return n
 

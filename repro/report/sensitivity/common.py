@@ -40,6 +40,7 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "push-recovery": ("push-recovery", ("push-recovery",)),
     "contact-model": ("contact-model", ("contact-model",)),
     "latency": ("latency", ("latency",)),
+    "tuning": ("tuned-comparison", ("tuned-proposed", "tuned-trajectory", "tuned-vmc_fixed_swing")),
 }
 EXPERIMENTS: dict[str, str] = {exp: f"the {sec} section" for sec, (_, exps) in SECTIONS.items() for exp in exps}
 TERRAINS = (("flat", "flat"), ("uneven", "uneven 0.20 m"))
