@@ -213,7 +213,18 @@ def test_killed_study_resumes_without_losing_or_duplicating_trials(tmp_path):
     assert overlay["controller"]["vmc"]["mass_model"] == best["controller.vmc.mass_model"]
     assert overlay["controller"]["swing_pd"] == {"kd": best["controller.swing_pd.kd"]}
     n_runs = len([p for p in (runs / "tune-tiny").iterdir() if p.is_dir() and not p.name.startswith(".")])
-    assert n_runs == 2 * len({tuple(sorted(t.params.items())) for t in study.trials if t.state.name == "COMPLETE"})
+    points = {tuple(sorted(t.params.items())) for t in study.trials if t.state.name == "COMPLETE"}
+    assert n_runs == 2 * (len(points) + 1)  # + the hand-picked gains on the same 2 training runs
+    # the hand-picked objective is that of the schema defaults, recomputed here from their run summaries
+    from repro.tune.objective import trial_runs
+    from repro.tune.spec import load_spec
+    from repro.store.runstore import run_id
+
+    s = load_spec(str(spec))
+    summaries = [yaml.safe_load((runs / "tune-tiny" / run_id(r.config) / "summary.json").read_text())
+                 for r in trial_runs(s, {})]
+    expected = sum(x["distance_m"] - 2.0 * x["fell"] for x in summaries) / 2
+    assert all(abs(float(row.split(",")[3]) - expected) < 1e-9 for row in table[1:])
 
 
 # ------------------------------------------------------------------ overlays in experiments
@@ -243,3 +254,38 @@ def test_overlay_data_writes_whole_lists():
 
     d = overlay_data({"controller.fixed_swing_foot.0": 0.02, "controller.stance_pd.kp": 900.0})
     assert d == {"controller": {"fixed_swing_foot": [0.02, 0.05], "stance_pd": {"kp": 900.0}}}
+
+
+# ------------------------------------------------------------------ the report's side-by-side verdicts
+
+
+def _comparison(speed: dict[str, float], experiment: str) -> "pd.DataFrame":
+    import numpy as np
+    import pandas as pd
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for c, v in speed.items():
+        for kind in ("flat", "uneven"):
+            for seed in range(10):
+                rows.append({"run_id": f"{c}-{kind}-{seed}", "experiment": experiment, "controller": c,
+                             "terrain_kind": kind, "seed": seed, "axis_seed": seed, "axis_terrain": kind,
+                             "status": "ok", "fell": False, "mean_forward_speed_mps": v + 0.002 * rng.standard_normal(),
+                             "roll_rms_deg": 1.0 + 0.01 * rng.standard_normal(),
+                             "pitch_rms_deg": 1.0 + 0.01 * rng.standard_normal()})
+    return pd.DataFrame(rows)
+
+
+def test_verdicts_side_by_side_follow_the_runs():
+    from repro.report.sensitivity.tuning import compare_verdicts
+
+    hand = _comparison({"proposed": 0.40, "trajectory": 0.30, "vmc_fixed_swing": 0.30}, "controller-comparison")
+    tuned = _comparison({"proposed": 0.30, "trajectory": 0.40, "vmc_fixed_swing": 0.30}, "tuned-proposed")
+    pairs = {h.id: (h.verdict, t.verdict) for h, t in compare_verdicts(hand, tuned)}
+    # proposed 0.10 m/s faster than (i) at hand-picked gains (margin 5 %), 0.10 m/s slower at tuned gains
+    assert pairs["flat-speed-vs-i"] == ("supported", "refuted")
+    assert pairs["uneven-speed-vs-i"] == ("supported", "refuted")
+    # (ii) is 0.10 slower at hand-picked gains and equal at tuned gains: an effect below the margin is refuted
+    assert pairs["flat-speed-vs-ii"] == ("supported", "refuted")
+    # roll and pitch within 0.03 deg of each other in both: "similar orientation" (band 0.5 deg) supported
+    assert pairs["flat-orientation-similar-to-ii"] == ("supported", "supported")

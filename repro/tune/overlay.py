@@ -51,17 +51,18 @@ class Written:
 
 
 def write_results(spec: TuneSpec, study: optuna.Study, study_dir: Path, gains_dir: Path = GAINS_DIR,
-                  minutes: float | None = None) -> Written:
+                  hand_picked: float | None = None) -> Written:
     gains_dir = Path(gains_dir)
     gains_dir.mkdir(parents=True, exist_ok=True)
     name = f"tuned-{spec.name}"
     best = study.best_trial
-    df = trials_frame(study)
+    df = trials_frame(study, hand_picked)
     header = [
         f"# Tuned by `repro tune {spec.name}` (experiments/tune/{spec.name}.yaml): controller {spec.controller},",
         f"# the best of {len(df)} completed trials (TPE, sampler seed {spec.sampler_seed}), trial {best.number},",
         f"# objective {best.value:.6g} on {spec.runs_per_trial} training runs per trial (seeds "
-        f"{min(spec.training.seeds)}-{max(spec.training.seeds)}).",
+        f"{min(spec.training.seeds)}-{max(spec.training.seeds)}); the hand-picked gains score "
+        f"{'?' if hand_picked is None else f'{hand_picked:.6g}'} on the same runs.",
         f"# Study database: {_shown(study_path(study_dir, spec))}; trials: {name}.trials.csv; importances: {name}.importance.csv.",
         "# Applied over an experiment's base by `overlays: [" + name + "]`. Written by the tool: do not edit.",
     ]

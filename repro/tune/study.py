@@ -195,8 +195,19 @@ def run_study(spec: TuneSpec, out: Path, jobs: int, study_dir: Path | None = Non
     return TuneResult(study, len(completed()), ran_trials, recovered, simulated, reused)
 
 
-def trials_frame(study: optuna.Study):
-    """Completed trials in order, with the best value so far (the tuning curve); no timestamps."""
+def evaluate_params(spec: TuneSpec, params: dict[str, Any], out: Path, jobs: int, executor: str = "local",
+                    address: str | None = None) -> float:
+    """The objective of one point on the training runs, outside the study (e.g. the hand-picked gains: {})."""
+    store = RunStore(Path(out))
+    runs = trial_runs(spec, params)
+    pending, done, _ = plan_pending(runs, store, force=False)
+    summaries = done + list(_executor(executor, address)(jobs, pending, store, False))
+    return trial_value(summaries, spec.objective, len(runs))
+
+
+def trials_frame(study: optuna.Study, hand_picked: float | None = None):
+    """Completed trials in order, with the best value so far (the tuning curve) and the objective of the
+    hand-picked gains on the same training runs; no timestamps."""
     import pandas as pd
 
     rows, best = [], None
@@ -204,7 +215,7 @@ def trials_frame(study: optuna.Study):
     for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         best = t.value if best is None or sign * t.value > sign * best else best
         rows.append({"number": t.number, "value": t.value, "best_so_far": best,
-                     **{f"param:{k}": v for k, v in t.params.items()}})
+                     "hand_picked_value": hand_picked, **{f"param:{k}": v for k, v in t.params.items()}})
     return pd.DataFrame(rows)
 
 

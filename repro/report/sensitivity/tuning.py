@@ -23,6 +23,7 @@ from repro.report.tables import _md
 CLAIMS_FILE = PROJECT_ROOT / "reports" / "claims.yaml"
 HAND = "controller-comparison"
 TUNED = "tuned-comparison"
+SHORT = {"proposed": "proposed", "trajectory": "(i)", "vmc_fixed_swing": "(ii)"}
 TUNED_PARTS = tuple(f"tuned-{c}" for c in CONTROLLERS)
 
 
@@ -103,7 +104,7 @@ def tuning(data: RunsData) -> Section:
     budget = ""
     if tables:
         n = {c: len(tr) for c, (tr, _) in tables.items()}
-        budget = f" ({', '.join(f'{CONTROLLERS[c].split(' ')[0]} {k}' for c, k in n.items())} completed trials)"
+        budget = f" ({', '.join(f'{SHORT[c]} {k}' for c, k in n.items())} completed trials)"
     sec.finding = (f"With every controller tuned with the same budget{budget}, {len(kept)} of {len(pairs)} verdicts on the "
                    f"controller comparison are unchanged ({', '.join(kept) or 'none'}); changed: "
                    + (", ".join(f"{h.id} {h.verdict} -> {t.verdict}" for h, t in pairs if h.verdict != t.verdict) or "none")
@@ -120,17 +121,23 @@ def _figure(tables: dict[str, tuple[pd.DataFrame, pd.DataFrame]]) -> F.FigureRes
         for c, (tr, _) in tables.items():
             ax.plot(np.arange(1, len(tr) + 1), tr.best_so_far, color=F.COLORS[c], lw=1.4, label=CONTROLLERS[c])
             ax.plot(np.arange(1, len(tr) + 1), tr.value, color=F.COLORS[c], marker=F.MARKERS[c], ms=2.5, lw=0, alpha=0.4)
+            if "hand_picked_value" in tr.columns and tr.hand_picked_value.notna().any():
+                ax.axhline(float(tr.hand_picked_value.iloc[0]), color=F.COLORS[c], ls="--", lw=0.9)
+        floor = [float(tr.best_so_far.min()) for tr, _ in tables.values()]  # early failed trials may lie far below
+        floor += [float(tr.hand_picked_value.min()) for tr, _ in tables.values()
+                  if "hand_picked_value" in tr.columns and tr.hand_picked_value.notna().any()]
+        ax.set_ylim(bottom=min(floor) - 0.5)
         ax.set(xlabel="completed trial", ylabel="objective (training runs)", title="(a) best objective so far")
         for k, (ax, (c, (_, imp))) in enumerate(zip(axes[1:], tables.items())):
             imp = imp.sort_values("importance")
             labels = [p.removeprefix("controller.") for p in imp.param]
             ax.barh(np.arange(len(imp)), imp.importance, color=F.COLORS[c])
             ax.set_yticks(np.arange(len(imp)), labels, fontsize=6.5)
-            ax.set(xlabel="importance (PED-ANOVA)", title=f"({'bcd'[k]}) {CONTROLLERS[c].split(' (')[0].split(' [')[0]}")
+            ax.set(xlabel="importance (PED-ANOVA)", title=f"({'bcd'[k]}) {SHORT[c]}")
         F._figure_legend(fig, axes[:1])
     return F.FigureResult(
         "fig_sens_tuning", "Tuning curves and parameter importances", fig,
-        "(a) The objective of each completed trial (dots) and the best so far (line), per controller, on the training "
-        "runs (seeds 10000+, flat and uneven 0.20-0.30 m, nominal randomized conditions, 10 s); the same number of "
+        "(a) The objective of each completed trial (dots), the best so far (line) and the hand-picked gains' "
+        "objective (dashed), per controller, on the training runs (seeds 10000+, flat and uneven 0.20-0.30 m, nominal randomized conditions, 10 s); the same number of "
         "trials and runs per trial for every controller. (b-d) Each parameter's importance for the objective over "
         "the trials (Optuna's PED-ANOVA evaluator).")
