@@ -173,11 +173,11 @@ def tune(
 
     if jobs is not None and jobs < 1:
         _fail(f"--jobs {jobs}: must be at least 1")
+    workers = (jobs or default_jobs()) if address else min(jobs or default_jobs(), max_jobs())  # as `repro run`
     try:
         from repro.tune import tune as run_tune
 
-        lines = run_tune(spec, out_dir, min(jobs or default_jobs(), max_jobs()) if not address else (jobs or default_jobs()),
-                         trials, study_dir, executor, address, gains_dir, err)
+        lines = run_tune(spec, out_dir, workers, trials, study_dir, executor, address, gains_dir, err)
     except ConfigError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:

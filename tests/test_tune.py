@@ -289,3 +289,25 @@ def test_verdicts_side_by_side_follow_the_runs():
     assert pairs["flat-speed-vs-ii"] == ("supported", "refuted")
     # roll and pitch within 0.03 deg of each other in both: "similar orientation" (band 0.5 deg) supported
     assert pairs["flat-orientation-similar-to-ii"] == ("supported", "supported")
+
+
+@pytest.mark.parametrize("controller", ["proposed", "trajectory", "vmc_fixed_swing"])
+def test_committed_overlay_is_the_best_trial_and_reaches_the_evaluation(controller):
+    import pandas as pd
+
+    from repro.config.experiment import expand, load_experiment
+    from repro.tune.spec import get_path, load_spec
+
+    gains = ROOT / "experiments" / "gains"
+    trials = pd.read_csv(gains / f"tuned-{controller}.trials.csv")
+    spec = load_spec(controller)
+    assert len(trials) == spec.trials and trials.number.is_unique
+    best = trials.loc[trials.value.idxmax()]
+    runs = expand(load_experiment(f"tuned-{controller}"))
+    assert len(runs) == 60 and {r.config.seed for r in runs} == set(range(30))  # held out: no training seed
+    data = runs[0].config.model_dump(mode="json")
+    assert data["controller"]["name"] == controller
+    for path in spec.space:
+        assert get_path(data, path) == best[f"param:{path}"], path
+    imp = pd.read_csv(gains / f"tuned-{controller}.importance.csv")
+    assert set(imp.param) == set(spec.space) and abs(imp.importance.sum() - 1.0) < 1e-6

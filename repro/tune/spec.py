@@ -10,15 +10,13 @@ every seed an experiment evaluates (`--seeds N` gives 0..N-1, at most MAX_SEEDS)
 from __future__ import annotations
 
 import copy
-import math
-from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from repro.config.experiment import MAX_SEEDS, format_validation_error
 from repro.config.files import EXPERIMENTS_DIR, ConfigError, read_yaml_lines, resolve_named
-from repro.config.schema import CONTROLLER_NAMES, RunConfig, Strict
+from repro.config.schema import RunConfig, Strict
 from repro.metrics.summary import METRICS
 
 TUNE_DIR = EXPERIMENTS_DIR / "tune"
@@ -214,10 +212,3 @@ def with_trials(spec: TuneSpec, trials: int | None) -> TuneSpec:
         raise ConfigError(f"--trials {trials}: must be at least 1")
     return spec.model_copy(update={"trials": trials})
 
-
-def finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
-
-
-def spec_path(spec_name: str) -> Path:
-    return TUNE_DIR / f"{spec_name}.yaml"
