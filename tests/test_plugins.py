@@ -43,7 +43,7 @@ def test_plugin_validates_its_own_params(plugin):
     assert cfg.controller.params == {"stiffness": 0.5}  # completed with the plug-in's default
     assert cfg.controller.source_sha and len(cfg.controller.source_sha) == 16
     spec = registry.get(plugin)
-    assert spec.label.startswith("soft VMC") and spec.color == "#7b3294" and not spec.builtin
+    assert spec.label.startswith("soft VMC") and spec.color == "#1b9e77" and not spec.builtin
     with pytest.raises(ValueError, match=r"params\.stiffness"):
         RunConfig.model_validate({"controller": {"name": plugin, "params": {"stiffness": 9}}})
     with pytest.raises(ValueError, match=r"params\.stifness"):
@@ -143,3 +143,24 @@ def test_plugin_terrain_builds_walks_and_is_labelled(tmp_path, monkeypatch):
     assert len(on_ramp) > 20 and np.median(np.abs(on_ramp)) < 0.01, (len(on_ramp), np.median(on_ramp))
     groups = _terrain_groups(pd.DataFrame({"terrain_kind": ["flat", "ramp.py:Ramp"], "x": [1, 2]}))
     assert [g for g, _ in groups] == ["flat", "ramp.py:Ramp"]
+
+
+def test_report_reads_a_plugin_run_without_the_plugin(plugin, tmp_path, monkeypatch):
+    """A stored run of a plug-in whose file is gone: its config reads back as stored (name, params, hash),
+    the report builds and shows it under its label or name."""
+    store = tmp_path / "runs"
+    res = runner.invoke(app, ["run", "controller-comparison", "--out", str(store), "--seeds", "1", "--duration", "2",
+                              "--set", f"sweep.controller.name=[proposed, {plugin}]", "--set", "sweep.terrain=[flat]",
+                              "--no-record"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # soft_vmc.py does not resolve from here
+    from repro.report.data import load_runs
+
+    data = load_runs(store, {"controller-comparison": "test"})
+    rid = data.summary("controller-comparison").query("controller == @plugin").run_id.iloc[0]
+    cfg = data.config("controller-comparison", rid)
+    assert cfg.controller.name == plugin and cfg.controller.params == {"stiffness": 0.5} and cfg.controller.source_sha
+    rep = runner.invoke(app, ["report", "--runs", str(store), "--out", str(tmp_path / "rep")])
+    assert rep.exit_code == 0, rep.output

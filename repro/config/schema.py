@@ -10,7 +10,7 @@ import types
 import typing
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 def _scalar_kinds(annotation: Any) -> set[str]:
@@ -79,14 +79,23 @@ class Strict(BaseModel):
 PosFloat = Annotated[float, Field(gt=0)]
 
 
+def stored(info: ValidationInfo | None) -> bool:
+    """Validating a stored run's config.yaml for reading (`context={"stored": True}`): plug-ins are not
+    imported and their stored params and source hashes are kept, so a report never needs the plug-in."""
+    return bool(info is not None and isinstance(info.context, dict) and info.context.get("stored"))
+
+
 def _one_line(exc: Exception) -> str:
     """A plug-in's pydantic error as 'params.field: message'; anything else as its message."""
     errors = getattr(exc, "errors", None)
     if callable(errors):
-        first = errors()[0]
-        where = ".".join(str(p) for p in first.get("loc", ()))
-        return f"params.{where}: {first.get('msg')}" if where else str(first.get("msg"))
-    return str(exc).splitlines()[0]
+        try:
+            first = errors()[0]
+            where = ".".join(str(p) for p in first.get("loc", ()))
+            return f"params.{where}: {first.get('msg')}" if where else str(first.get("msg"))
+        except Exception:  # an `errors` that is not pydantic's
+            pass
+    return (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
 class FootConfig(Strict):
@@ -242,26 +251,27 @@ class ControllerConfig(Strict):
 
     @field_validator("name")
     @classmethod
-    def _registered(cls, name: str) -> str:
+    def _registered(cls, name: str, info: ValidationInfo) -> str:
         from repro.registry import controllers as registry
 
-        registry.get(name)  # ControllerError (a ValueError): unknown, or a plug-in that does not import
+        if not stored(info):
+            registry.get(name)  # ControllerError (a ValueError): unknown, or a plug-in that does not import
         return name
 
     @model_validator(mode="before")
     @classmethod
-    def _own_params(cls, data: Any) -> Any:
+    def _own_params(cls, data: Any, info: ValidationInfo) -> Any:
         """A plug-in's params are validated by its own model (and completed with its defaults)."""
         from repro.registry import controllers as registry
 
-        if not isinstance(data, dict) or not isinstance(name := data.get("name", "proposed"), str):
+        if not isinstance(data, dict) or not isinstance(name := data.get("name", "proposed"), str) or stored(info):
             return data
         spec = registry.find(name)
         if spec is None:
             return data  # the name's own validator says why
         try:
             params = registry.validate_params(name, data.get("params") or {})
-        except ValueError as exc:  # ControllerError, or the plug-in's pydantic ValidationError
+        except Exception as exc:  # ControllerError, the plug-in's ValidationError, or its own bug: one line
             raise PydanticCustomError("controller_params", "{reason}", {"reason": _one_line(exc)}) from None
         return {**data, "params": params, "source_sha": spec.source_sha}
 
@@ -270,6 +280,9 @@ class TerrainBase(Strict):
     """A ground kind's config: `kind` names its registry entry (repro.registry.terrains)."""
 
     kind: str
+    source_sha: str | None = Field(
+        None, description="filled at validation: a plug-in terrain's source hash (its runs go stale when it changes)"
+    )
 
     def label(self) -> str:
         """How tables, figures and the viewer name this ground."""
@@ -430,7 +443,7 @@ class RunConfig(Strict):
 
     @field_validator("terrain", mode="before")
     @classmethod
-    def _terrain_by_name(cls, value: Any) -> Any:
+    def _terrain_by_name(cls, value: Any, info: ValidationInfo) -> Any:
         """A name from terrains/, or a mapping validated by the model its `kind` names (default flat)."""
         if isinstance(value, str):
             from repro.config.files import load_terrain_file
@@ -442,7 +455,14 @@ class RunConfig(Strict):
             kind = value.get("kind", "flat")
             if not isinstance(kind, str):
                 raise ValueError(f"kind: must be a string, not {kind!r}")
-            return terrains.config_class(kind).model_validate({**value, "kind": kind})
+            if stored(info):  # a stored run read back: its plug-in need not import here
+                try:
+                    model = terrains.config_class(kind)
+                except ValueError:
+                    return TerrainBase.model_construct(**value)
+                return model.model_validate(value, context=info.context)
+            return terrains.config_class(kind).model_validate({**value, "kind": kind,
+                                                               "source_sha": terrains.get(kind).source_sha})
         return value
 
     @field_validator("randomize", mode="before")

@@ -85,7 +85,7 @@ def register(cls: type, name: str | None = None) -> ControllerSpec:
         marker=str(getattr(cls, "marker", None) or FALLBACK_MARKERS[n % len(FALLBACK_MARKERS)]),
         params=getattr(cls, "Params", None),
         builtin=False,
-        source_sha=_source_sha(cls),
+        source_sha=source_sha(cls),
     )
     _REGISTRY[name] = spec
     _CLASSES[spec.target] = cls
@@ -102,9 +102,11 @@ def builtin_names() -> list[str]:
 
 
 def get(name: str) -> ControllerSpec:
-    """The entry for a controller name (importing a plug-in or entry point on first use)."""
-    if name in _REGISTRY:
-        return _REGISTRY[name]
+    """The entry for a controller name (importing a plug-in or entry point on first use; a file plug-in
+    edited since it was imported is imported again, so a long-lived process never runs stale code)."""
+    spec = _REGISTRY.get(name)
+    if spec is not None and (spec.builtin or file_sha(name) in (None, spec.source_sha)):
+        return spec
     target = _entry_points().get(name)
     if target is not None:
         return register(import_target(target, name), name=name)
@@ -112,6 +114,17 @@ def get(name: str) -> ControllerSpec:
         return register(import_target(name, name), name=name)
     known = ", ".join(names())
     raise ControllerError(f"unknown controller '{name}' (known: {known}; or a plug-in 'module:Class' / 'file.py:Class')")
+
+
+def file_sha(target: str) -> str | None:
+    """The source hash of a 'file.py:Class' target's file as it is now (None: not a file target, or no file)."""
+    m = PLUGIN_NAME.match(target)
+    if m is None or not m["module"].endswith(".py"):
+        return None
+    try:
+        return hashlib.sha256(Path(m["module"]).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return None
 
 
 def find(name: str) -> ControllerSpec | None:
@@ -129,46 +142,50 @@ def _entry_points() -> dict[str, str]:
 _CLASSES: dict[str, type] = {}
 
 
-def import_target(target: str, name: str) -> type:
-    if target in _CLASSES:
-        return _CLASSES[target]
+def import_target(target: str, name: str, role: str = "controller") -> type:
+    """The class a 'module:Class' / 'file.py:Class' target names; errors in one line naming the role."""
+    sha = file_sha(target)
+    key = f"{target}@{sha}" if sha else target  # an edited file is a new module
+    if key in _CLASSES:  # imported before, or registered in this process
+        return _CLASSES[key]
     m = PLUGIN_NAME.match(target)
     if m is None:
-        raise ControllerError(f"controller '{name}': '{target}' is not 'module:Class' or 'file.py:Class'")
+        raise ControllerError(f"{role} '{name}': '{target}' is not 'module:Class' or 'file.py:Class'")
     module_name, attr = m["module"], m["attr"]
     try:
         if module_name.endswith(".py"):
             path = Path(module_name)
             if not path.is_file():
-                raise ControllerError(f"controller '{name}': no such file {path}")
-            key = "repro_plugin_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
-            module = sys.modules.get(key)
+                raise ControllerError(f"{role} '{name}': no such file {path} (from {Path.cwd()})")
+            mod_key = "repro_plugin_" + hashlib.sha256(f"{path.resolve()}@{sha}".encode()).hexdigest()[:12]
+            module = sys.modules.get(mod_key)
             if module is None:
-                spec = importlib.util.spec_from_file_location(key, path)
+                spec = importlib.util.spec_from_file_location(mod_key, path)
                 assert spec is not None and spec.loader is not None
                 module = importlib.util.module_from_spec(spec)
-                sys.modules[key] = module
+                sys.modules[mod_key] = module
                 try:
                     spec.loader.exec_module(module)
                 except BaseException:
-                    del sys.modules[key]
+                    del sys.modules[mod_key]
                     raise
         else:
             module = importlib.import_module(module_name)
     except ControllerError:
         raise
-    except Exception as exc:  # the plug-in's own import error, in one line
-        raise ControllerError(f"controller '{name}': cannot import {module_name} ({type(exc).__name__}: {exc})") from None
+    except (Exception, SystemExit) as exc:  # the plug-in's own import error, in one line
+        first = (str(exc).splitlines() or [""])[0]
+        raise ControllerError(f"{role} '{name}': cannot import {module_name} ({type(exc).__name__}: {first})") from None
     cls = getattr(module, attr, None)
     if not isinstance(cls, type):
-        raise ControllerError(f"controller '{name}': {module_name} has no class {attr}")
-    _CLASSES[target] = cls
+        raise ControllerError(f"{role} '{name}': {module_name} has no class {attr}")
+    _CLASSES[key] = cls
     return cls
 
 
 def _check_interface(cls: type, name: str) -> None:
     """A controller is built as cls(cfg) and called as controller(observation) -> Command."""
-    if not callable(getattr(cls, "__call__", None)):
+    if not any("__call__" in k.__dict__ for k in cls.__mro__ if k is not object):
         raise ControllerError(f"controller '{name}': {cls.__qualname__} is not callable")
     try:
         params = list(inspect.signature(cls).parameters.values())
@@ -182,7 +199,7 @@ def _check_interface(cls: type, name: str) -> None:
         raise ControllerError(f"controller '{name}': {cls.__qualname__}.Params must be a pydantic model")
 
 
-def _source_sha(cls: type) -> str | None:
+def source_sha(cls: type) -> str | None:
     try:
         source = Path(inspect.getfile(cls)).read_bytes()
     except (OSError, TypeError):

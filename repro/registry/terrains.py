@@ -15,7 +15,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Any
 
-from repro.registry.controllers import PLUGIN_NAME, ControllerError, import_target
+from repro.registry.controllers import PLUGIN_NAME, ControllerError, file_sha, import_target, source_sha
 
 TerrainError = ControllerError  # one error type for a name that does not resolve (a ValueError)
 
@@ -27,6 +27,7 @@ class TerrainSpec:
     builder: str | None  # "module:function(root, cfg, seed, friction)"; None: the config's own build method
     seeded: bool  # the run seed (or the config's own seed) changes the ground
     description: str
+    source_sha: str | None = None  # a plug-in's source hash (in its configs, so its runs go stale when it changes)
 
 
 BUILTINS: tuple[TerrainSpec, ...] = (
@@ -45,13 +46,16 @@ def kinds() -> list[str]:
 
 
 def get(kind: str) -> TerrainSpec:
-    if kind in _REGISTRY:
-        return _REGISTRY[kind]
+    spec = _REGISTRY.get(kind)
+    if spec is not None and (spec.builder is not None or file_sha(kind) in (None, spec.source_sha)):
+        return spec
     if PLUGIN_NAME.match(kind):
-        cls = import_target(kind, kind)
-        if not callable(getattr(cls, "build", None)):
-            raise TerrainError(f"terrain '{kind}': {cls.__qualname__} has no build(root, seed, friction) method")
-        spec = TerrainSpec(kind, kind, None, bool(getattr(cls, "seeded", True)), (cls.__doc__ or "").strip())
+        cls = import_target(kind, kind, role="terrain")
+        if not callable(getattr(cls, "build", None)) or not hasattr(cls, "model_validate"):
+            raise TerrainError(f"terrain '{kind}': {cls.__qualname__} must be a TerrainBase subclass with a "
+                               "build(root, seed, friction) method")
+        spec = TerrainSpec(kind, kind, None, bool(getattr(cls, "seeded", True)), (cls.__doc__ or "").strip(),
+                           source_sha(cls))
         _REGISTRY[kind] = spec
         return spec
     raise TerrainError(f"unknown terrain kind '{kind}' (known: {', '.join(kinds())}; or a plug-in 'file.py:Class')")
@@ -59,7 +63,7 @@ def get(kind: str) -> TerrainSpec:
 
 def config_class(kind: str) -> type:
     spec = get(kind)
-    return import_target(spec.config, kind) if spec.builder is None else _builtin(spec.config)
+    return import_target(spec.config, kind, role="terrain") if spec.builder is None else _builtin(spec.config)
 
 
 def build(cfg: Any, root: Any, seed: int, friction: float) -> Any:

@@ -43,6 +43,7 @@ any refuted -> refuted; else all supported -> supported; else inconclusive.
 from __future__ import annotations
 
 import copy
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -544,3 +545,68 @@ def claims_frame(results: list[ClaimResult]) -> pd.DataFrame:
             rows.append({"claim": r.id, "source": r.source, "claim_verdict": r.verdict, "check": i + 1,
                          **check_row(ch)})
     return pd.DataFrame(rows)
+
+
+# --- the headline claims per simulator setting (issue 16: "is it the controller or the simulator?") ---
+
+PHYSICS_EXPERIMENT = "physics-sensitivity"
+REFERENCE = "reference"
+
+
+def _same(col: pd.Series, value: Any) -> np.ndarray:
+    """Rows whose axis value equals `value` (numbers to 1e-9; lists such as solref element by element)."""
+    def eq(x: Any) -> bool:
+        x = x.tolist() if hasattr(x, "tolist") else x
+        if isinstance(x, str) and x.startswith("["):  # the summary table keeps list axes as their JSON text
+            try:
+                x = json.loads(x)
+            except ValueError:
+                pass
+        if isinstance(value, (list, tuple)):
+            return isinstance(x, (list, tuple)) and len(x) == len(value) and all(
+                abs(float(a) - float(b)) <= 1e-9 for a, b in zip(x, value))
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and isinstance(x, (int, float)):
+            return abs(float(x) - float(value)) <= 1e-9
+        return x == value
+    return np.array([eq(x) for x in col], dtype=bool)
+
+
+def one_at_a_time_cases(df: pd.DataFrame, varied: dict[str, list[Any]], base: dict[str, Any]
+                        ) -> list[tuple[str, pd.DataFrame]]:  # fmt: skip
+    """The reference (every varied path at its base value), then each (path = value), as row subsets."""
+    ref = np.ones(len(df), dtype=bool)
+    for path in varied:
+        col = f"axis_{path}"
+        ref &= _same(df[col], base[path]) if col in df.columns else False
+    out = [(REFERENCE, df[ref])]
+    for path, values in varied.items():
+        col = f"axis_{path}"
+        for v in values:
+            rows = _same(df[col], v) if col in df.columns else np.zeros(len(df), dtype=bool)
+            out.append((f"{path.split('.')[-1]} {v}", df[rows]))
+    return out
+
+
+def evaluate_by_case(
+    claims: list[dict[str, Any]], cases: list[tuple[str, pd.DataFrame]], summaries: dict[str, pd.DataFrame],
+    commands: dict[str, str] | None = None, experiment: str = PHYSICS_EXPERIMENT,
+) -> list[tuple[str, list[ClaimResult]]]:
+    """The headline claims evaluated by the one rule on each case's runs (their controller-comparison checks
+    read the case's rows of `experiment`; other checks read what they always read)."""
+    out = []
+    for name, rows in cases:
+        key = f"{experiment}[{name}]"
+        cmds = {**(commands or {}), key: (commands or {}).get(experiment, f"repro run {experiment}")}
+        results = evaluate_claims([retarget_to(c, key, {}) for c in headline_claims(claims)], {**summaries, key: rows}, cmds)
+        out.append((name, results))
+    return out
+
+
+def robustness(by_case: list[tuple[str, list[ClaimResult]]]) -> dict[str, str]:
+    """Per claim: 'robust' if its verdict is the same in every case that has data, else 'setting-dependent'."""
+    seen: dict[str, set[str]] = {}
+    for _, results in by_case:
+        for r in results:
+            if r.verdict != NO_DATA_VERDICT:
+                seen.setdefault(r.id, set()).add(r.verdict)
+    return {cid: ("robust" if len(v) == 1 else "setting-dependent") for cid, v in seen.items()}

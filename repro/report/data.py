@@ -102,7 +102,10 @@ class RunsData:
         from repro.config.schema import RunConfig
 
         path = self.run_dir(experiment, rid) / CONFIG_FILE
-        return RunConfig.model_validate(yaml.safe_load(path.read_text())) if path.is_file() else None
+        if not path.is_file():
+            return None
+        # as stored: a plug-in controller or terrain need not import in the report's process
+        return RunConfig.model_validate(yaml.safe_load(path.read_text()), context={"stored": True})
 
     def find_run(self, experiment: str, **where: Any) -> pd.Series | None:
         """The first run (lowest seed, then run_id) matching equality filters, with a timeseries."""

@@ -146,7 +146,9 @@ def missing_kernels(controller: GaitController) -> list[str]:
     missing += [type(part).__name__ for part, cls in ((controller.gait, GaitScheduler), (controller.leg, Leg))
                 if type(part) is not cls]  # fmt: skip
     parts = ((controller.swing, NATIVE_SWING), (controller.stance, NATIVE_STANCE))
-    return missing + [type(policy).__name__ for policy, kernels in parts if type(policy) not in kernels]
+    missing += [type(policy).__name__ for policy, kernels in parts if type(policy) not in kernels]
+    # The kernels read the controller's one leg model: a policy given another one is not the kernel's.
+    return missing + [f"{type(p).__name__}.leg" for p, _ in parts if getattr(p, "leg", controller.leg) is not controller.leg]
 
 
 def python_only(cfg: RunConfig, controller: GaitController | None = None) -> str | None:

@@ -1,0 +1,112 @@
+"""Section "Does it hold on another contact model?" (issue 16): the headline claims evaluated by the one rule of
+repro.report.claims on the `physics-sensitivity` runs, at the reference (MuJoCo's defaults, A-contact-settings)
+and under each one-at-a-time change of the contact and solver settings, the integrator, the timestep and the
+foot's geometry; each claim marked robust (the same verdict at every setting) or setting-dependent; and the
+headline metrics of every controller across the settings."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from repro.config.experiment import one_at_a_time_values
+from repro.report import figures as F
+from repro.report.claims import (
+    PHYSICS_EXPERIMENT, REFERENCE, ClaimResult, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
+)  # fmt: skip
+from repro.report.data import CONTROLLERS, RunsData
+from repro.report.sensitivity.common import Section, _alive, _errorbar, _est, _kn, _rate, base_value, experiment_config
+from repro.report.sensitivity.tuning import CLAIMS_FILE
+from repro.report.tables import _md
+
+SHORT_VERDICT = {"supported": "S", "refuted": "R", "inconclusive": "I", "no data": "–"}
+METRICS = (("fell", "fall rate [-]", False), ("mean_forward_speed_mps", "speed, no fall [m/s]", True),
+           ("roll_rms_deg", "roll RMS, no fall [deg]", True))  # fmt: skip
+
+
+def physics_cases(data: RunsData) -> list[tuple[str, pd.DataFrame]]:
+    """(setting, its runs): the reference first, then each one-at-a-time value of the experiment file."""
+    df = data.summary(PHYSICS_EXPERIMENT)
+    exp = experiment_config(PHYSICS_EXPERIMENT)
+    if len(df) == 0 or exp is None:
+        return []
+    varied = one_at_a_time_values(exp)
+    base = {path: _json(base_value(exp, path)) for path in varied}
+    return one_at_a_time_cases(df, varied, base)
+
+
+def _json(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+def physics_sensitivity(data: RunsData) -> Section:
+    sec = Section("physics-sensitivity", "Does it hold on another contact model? (MuJoCo contact and solver settings)",
+                  PHYSICS_EXPERIMENT)
+    cases = physics_cases(data)
+    if not cases or len(cases[0][1]) == 0:
+        return sec
+    by_case = evaluate_by_case(load_claims(CLAIMS_FILE), cases, data.summaries)
+    robust = robustness(by_case)
+    names = [name for name, _ in cases]
+    ids = [r.id for r in by_case[0][1]]
+    verdict: dict[tuple[str, str], ClaimResult] = {(name, r.id): r for name, results in by_case for r in results}
+    rows = [{"claim": cid, "setting": name, "verdict": verdict[name, cid].verdict,
+             "robustness": robust.get(cid, "no data"), "runs": len(runs)}
+            for name, runs in cases for cid in ids]  # fmt: skip
+    # One row per setting (the reference first), one column per claim; the last row: robust or not.
+    body = [[name, str(len(runs))] + [SHORT_VERDICT.get(verdict[name, c].verdict, verdict[name, c].verdict) for c in ids]
+            for name, runs in cases]  # fmt: skip
+    body.append(["**across settings**", ""] + [f"**{robust.get(c, 'no data')}**" for c in ids])
+    n_ref = len(cases[0][1])
+    md = _md(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
+    sec.table = (pd.DataFrame(rows), md)
+    sec.figure = _figure(cases)
+    kept = [c for c in ids if robust.get(c) == "robust"]
+    moved = [c for c in ids if robust.get(c) == "setting-dependent"]
+    ref_v = {r.id: r.verdict for r in by_case[0][1]}
+    detail = []
+    for cid in moved:
+        others = sorted({(verdict[n, cid].verdict) for n in names[1:]} - {ref_v[cid]})
+        where = [n for n in names[1:] if verdict[n, cid].verdict != ref_v[cid]]
+        detail.append(f"{cid} ({ref_v[cid]} at the reference; {'/'.join(others)} at {', '.join(where)})")
+    sec.numbers = {"claims": float(len(ids)), "robust": float(len(kept)), "settings": float(len(names) - 1)}
+    sec.finding = (f"Of {len(ids)} headline claims, {len(kept)} keep their verdict under all {len(names) - 1} "
+                   f"one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and foot "
+                   f"geometry ({', '.join(kept) or 'none'}); setting-dependent: " + ("; ".join(detail) or "none")
+                   + f". Reference: {n_ref} runs (the three controllers, flat and uneven, "
+                   f"{cases[0][1].seed.nunique()} seeds, nominal randomized conditions).")
+    sec.notes.append("S supported, R refuted, I inconclusive, – no data; per-cell effects and intervals in the CSV")
+    return sec
+
+
+def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
+    ctrls = [c for c in CONTROLLERS if any((g.controller == c).any() for _, g in cases)]
+    kinds = [k for k in ("flat", "uneven") if any((g.terrain_kind == k).any() for _, g in cases)]
+    x = np.arange(len(cases))
+    with plt.rc_context(F.STYLE):
+        fig, axes = plt.subplots(len(METRICS), len(kinds), figsize=(3.9 * len(kinds), 2.0 * len(METRICS) + 0.9),
+                                 sharex=True, layout="constrained", squeeze=False)
+        for col, kind in enumerate(kinds):
+            for row, (metric, ylabel, alive) in enumerate(METRICS):
+                ax = axes[row, col]
+                for k, c in enumerate(ctrls):
+                    groups = [g[(g.controller == c).to_numpy() & (g.terrain_kind == kind).to_numpy()] for _, g in cases]
+                    ests = [_rate(g) if metric == "fell" else _est(g, metric) for g in groups]
+                    _errorbar(ax, x + (k - 1) * 0.22, ests, F.COLORS[c], F.MARKERS[c],
+                              CONTROLLERS[c] if (row, col) == (0, 0) else None)
+                    for xi, g in zip(x, groups):  # every run that the mean rests on, as a dot
+                        v = pd.to_numeric((_alive(g) if alive else g)[metric], errors="coerce").dropna().to_numpy(float)
+                        ax.plot(np.full(len(v), xi + (k - 1) * 0.22 + 0.08), v, ".", color=F.COLORS[c], ms=2, alpha=0.35)
+                ax.axvspan(-0.5, 0.5, color="0.9", zorder=0)
+                ax.set_ylabel(ylabel)
+                if row == 0:
+                    ax.set_title(f"({'ab'[col]}) {kind}" + (" 0.20 m" if kind == "uneven" else ""))
+            axes[-1, col].set_xticks(x, [name for name, _ in cases], rotation=70, ha="right", fontsize=7)
+        fig.legend(loc="outside upper center", ncol=len(ctrls), frameon=False)
+    caption = ("Headline metrics per MuJoCo setting (shaded: the reference at the defaults; each other column changes "
+               "one setting): fall rate with its 95 % interval, and over the runs that did not fall the forward speed and "
+               "roll RMS (mean, 95 % bootstrap CI, every run as a dot). Per controller: "
+               + ", ".join(f"{CONTROLLERS[c]} {_kn(cases[0][1][cases[0][1].controller == c])} falls at the reference"
+                           for c in ctrls) + ".")
+    return F.FigureResult("fig_sens_physics_sensitivity", "Headline metrics across MuJoCo settings", fig, caption)
