@@ -516,7 +516,7 @@ def evaluate_under_pushes(
             for label, where in cases]
 
 
-def _num(e: Effect | None, attr: str) -> float:
+def fmt_num(e: Effect | None, attr: str) -> float:
     return float("nan") if e is None else getattr(e, attr)
 
 
@@ -525,11 +525,11 @@ def check_row(ch: CheckResult) -> dict[str, Any]:
     return {
         "experiment": ch.experiment, "where": ch.where_label, "metric": ch.metric, "kind": ch.kind,
         "a": ch.a_label, "b": ch.b_label,
-        "a_mean": _num(ch.a, "mean"), "a_lo": _num(ch.a, "lo"), "a_hi": _num(ch.a, "hi"), "a_n": ch.a.n,
-        "b_mean": _num(ch.b, "mean"), "b_lo": _num(ch.b, "lo"), "b_hi": _num(ch.b, "hi"),
+        "a_mean": fmt_num(ch.a, "mean"), "a_lo": fmt_num(ch.a, "lo"), "a_hi": fmt_num(ch.a, "hi"), "a_n": ch.a.n,
+        "b_mean": fmt_num(ch.b, "mean"), "b_lo": fmt_num(ch.b, "lo"), "b_hi": fmt_num(ch.b, "hi"),
         "b_n": ch.b.n if ch.b is not None else np.nan,
         "effect": "mean(a)" if ch.kind in ("at_most", "at_least") else "mean(a) - mean(b)",
-        "effect_mean": _num(e, "mean"), "effect_lo": _num(e, "lo"), "effect_hi": _num(e, "hi"),
+        "effect_mean": fmt_num(e, "mean"), "effect_lo": fmt_num(e, "lo"), "effect_hi": fmt_num(e, "hi"),
         "interval": e.method if e is not None else "", "paired": bool(e.paired) if e is not None else False,
         "n": e.n if e is not None else 0, "n_label": ch.n_label,
         "margin": ch.margin if ch.margin is not None else math.nan, "margin_label": ch.margin_label,

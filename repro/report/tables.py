@@ -42,7 +42,7 @@ def write_table(df: pd.DataFrame, md: str, folder: Path, name: str) -> list[Path
     return [csv, mdp]
 
 
-def _md(header: list[str], rows: list[list[str]], align: list[str] | None = None) -> str:
+def md_table(header: list[str], rows: list[list[str]], align: list[str] | None = None) -> str:
     align = align or ["l"] + ["r"] * (len(header) - 1)
     sep = ["---:" if a == "r" else ":---" for a in align]
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
@@ -54,7 +54,7 @@ def _fmt(e: Estimate, digits: int) -> str:
     return e.fmt(digits)
 
 
-def _falls(g: pd.DataFrame) -> str:
+def fall_count(g: pd.DataFrame) -> str:
     return f"{int(g.fell.astype(bool).sum())}/{len(g)}" if len(g) else "–"
 
 
@@ -95,9 +95,9 @@ def comparison_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
                              "ci_hi": e.hi, "n": e.n, "modes": split})
                 cells.append(_fmt(e, digits) + (f"; {split}" if split else ""))
             body.append(cells)
-        body.append(["falls / runs"] + [_falls(g_t[g_t.controller == c]) for c in ctrls])
+        body.append(["falls / runs"] + [fall_count(g_t[g_t.controller == c]) for c in ctrls])
         md.append(f"**{terrain}** (mean [95 % CI] over seeds; where the runs form separate groups, the modes: "
-                  "repro.report.stats.modes)\n\n" + _md(["metric"] + [CONTROLLERS[c] for c in ctrls], body))
+                  "repro.report.stats.modes)\n\n" + md_table(["metric"] + [CONTROLLERS[c] for c in ctrls], body))
     return pd.DataFrame(rows), "\n".join(md)
 
 
@@ -120,9 +120,9 @@ def sweep_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
                 e = bootstrap_ci(metric_values(g, metric))
                 rows.append({"terrain_height_m": h, "controller": c, "metric": metric, "mean": e.mean,
                              "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n})
-                cells.append(_fmt(e, digits) + (f" ({_falls(g)})" if metric == "fell" else ""))
+                cells.append(_fmt(e, digits) + (f" ({fall_count(g)})" if metric == "fell" else ""))
             body.append(cells)
-        md.append(f"**{lab}**\n\n" + _md(["terrain z [m]"] + [CONTROLLERS[c] for c in ctrls], body))
+        md.append(f"**{lab}**\n\n" + md_table(["terrain z [m]"] + [CONTROLLERS[c] for c in ctrls], body))
     return pd.DataFrame(rows), "\n".join(md)
 
 
@@ -153,7 +153,7 @@ def stop_time_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:
                              "ci_hi": e.hi, "n": e.n})  # fmt: skip
                 cells.append(_fmt(e, labels[m][1]))
             body.append(cells)
-    md = _md(["gait", "μ", "runs"] + [labels[m][0] for m in STOP_TIME_METRICS], body)
+    md = md_table(["gait", "μ", "runs"] + [labels[m][0] for m in STOP_TIME_METRICS], body)
     return pd.DataFrame(rows), md
 
 
@@ -187,7 +187,7 @@ def claims_table(results: list[ClaimResult]) -> tuple[pd.DataFrame, str]:
                 f"{ch.margin_label} — {ch.margin_reason}" if ch.margin_reason else ch.margin_label,
                 _effect_cell(ch), ch.n_label, f"{ch.verdict}; {ch.detail}",
             ])  # fmt: skip
-    md = _md(["claim", "verdict", "check", "margin (reason)", "effect [95 % interval]", "n", "check verdict"], body,
+    md = md_table(["claim", "verdict", "check", "margin (reason)", "effect [95 % interval]", "n", "check verdict"], body,
              ["l"] * 7)
     return claims_frame(results), md
 
@@ -222,5 +222,5 @@ def claims_by_case_table(by_case: list[tuple[Any, list[ClaimResult]]], key: str,
             cells[(r.id, w)] = f"**{r.verdict}** ({'; '.join(parts)})"
     widths = [w for w, _ in by_width]
     body = [[f"**{cid}**"] + [cells.get((cid, w), "–") for w in widths] for cid in ids]
-    md = _md(["claim"] + [column(w) for w in widths], body, ["l"] * (1 + len(widths)))
+    md = md_table(["claim"] + [column(w) for w in widths], body, ["l"] * (1 + len(widths)))
     return pd.DataFrame(rows), md

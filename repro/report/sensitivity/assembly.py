@@ -19,7 +19,7 @@ from repro.report.sensitivity.protocol import contact_model, latency, push_recov
 from repro.report.sensitivity.terrain import terrain_scale
 from repro.report.sensitivity.physics import physics_sensitivity
 from repro.report.sensitivity.tuning import tuning
-from repro.report.tables import _md, write_table
+from repro.report.tables import md_table, write_table
 
 BUILDERS: tuple[Callable[[RunsData], Section], ...] = (
     foot_shape, stop_time, roll_gains, mass_model, terrain_scale, gain_sensitivity, robustness_map, pace_gait,
@@ -81,7 +81,7 @@ def findings_markdown(res: SensitivityResult) -> tuple[pd.DataFrame, str]:
         rows.append({"item": i, "section": sec.key, "experiment": sec.experiment, "finding": text,
                      **{f"n_{k}": v for k, v in sec.numbers.items()}})
         body.append([str(i), f"[{sec.title}](#{_anchor(sec)})", f"`{sec.experiment}`", text])
-    return pd.DataFrame(rows), _md(["#", "what the paper leaves unstated", "experiment", "finding (from the runs)"],
+    return pd.DataFrame(rows), md_table(["#", "what the paper leaves unstated", "experiment", "finding (from the runs)"],
                                    body, ["l"] * 4)
 
 

@@ -148,41 +148,41 @@ class SensitivityResult:
 # ---------------------------------------------------------------- helpers
 
 
-def _fell(df: pd.DataFrame) -> np.ndarray:
+def fell_mask(df: pd.DataFrame) -> np.ndarray:
     return metric_values(df, "fell") > 0.5 if len(df) else np.array([], dtype=bool)
 
 
-def _alive(df: pd.DataFrame) -> pd.DataFrame:
-    return df[~_fell(df)] if len(df) else df
+def alive_runs(df: pd.DataFrame) -> pd.DataFrame:
+    return df[~fell_mask(df)] if len(df) else df
 
 
-def _falls(df: pd.DataFrame) -> tuple[int, int]:
-    return int(_fell(df).sum()), len(df)
+def fall_count(df: pd.DataFrame) -> tuple[int, int]:
+    return int(fell_mask(df).sum()), len(df)
 
 
-def _kn(df: pd.DataFrame) -> str:
-    k, n = _falls(df)
+def falls_of(df: pd.DataFrame) -> str:
+    k, n = fall_count(df)
     return f"{k}/{n}"
 
 
-def _est(df: pd.DataFrame, metric: str, alive: bool = True) -> Estimate:
-    return bootstrap_ci(metric_values(_alive(df) if alive else df, metric))
+def estimate_of(df: pd.DataFrame, metric: str, alive: bool = True) -> Estimate:
+    return bootstrap_ci(metric_values(alive_runs(df) if alive else df, metric))
 
 
-def _num(x: float, digits: int) -> str:
+def fmt_num(x: float, digits: int) -> str:
     return "–" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
 
-def _ci(e: Estimate, digits: int) -> str:
+def fmt_ci(e: Estimate, digits: int) -> str:
     """'0.389 [0.385, 0.392]' for the finding text; '–' without data."""
     return e.fmt(digits)
 
 
-def _close(col: pd.Series, x: float) -> np.ndarray:
+def is_close(col: pd.Series, x: float) -> np.ndarray:
     return (pd.to_numeric(col, errors="coerce") - x).abs().to_numpy() < 1e-9
 
 
-def _errorbar(ax, x, ests: Sequence[Estimate], color: str, marker: str, label: str | None, **kw) -> None:
+def errorbar(ax, x, ests: Sequence[Estimate], color: str, marker: str, label: str | None, **kw) -> None:
     y = np.array([e.mean for e in ests], dtype=float)
     lo = np.array([e.lo if e.has_ci else e.mean for e in ests], dtype=float)
     hi = np.array([e.hi if e.has_ci else e.mean for e in ests], dtype=float)
@@ -198,9 +198,9 @@ def _errorbar(ax, x, ests: Sequence[Estimate], color: str, marker: str, label: s
                 capsize=2.5, label=label, **kw)
 
 
-def _rate(df: pd.DataFrame) -> Estimate:
+def fall_rate(df: pd.DataFrame) -> Estimate:
     return bootstrap_ci(metric_values(df, "fell"))
 
 
-def _alive_not(df: pd.DataFrame) -> pd.DataFrame:
-    return df[_fell(df)] if len(df) else df
+def fallers(df: pd.DataFrame) -> pd.DataFrame:
+    return df[fell_mask(df)] if len(df) else df

@@ -14,11 +14,11 @@ from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.config.schema import ExperimentConfig, RunConfig
 from repro.report.sensitivity.common import (
-    Section, _alive, _ci, _close, _errorbar, _est, _falls, _kn, _num, _rate, base_value, controllers_of,
+    Section, alive_runs, fmt_ci, is_close, errorbar, estimate_of, fall_count, falls_of, fmt_num, fall_rate, base_value, controllers_of,
     experiment_config, or_words, terrains,
 )
 from repro.report.stats import NO_DATA, Estimate, bootstrap_diff, metric_values
-from repro.report.tables import _md
+from repro.report.tables import md_table
 
 ROLL_TOL_DEG = 0.05  # the a-priori "no effect" tolerance of the roll-gains claim (reports/claims.yaml)
 
@@ -42,23 +42,23 @@ def roll_gains(data: RunsData) -> Section:
     est = {}
     for terrain, tlabel in ters:
         t = df[df.terrain_kind == terrain]
-        ref = t[_close(t.kp, default[0]) & _close(t.kw, default[1])]
+        ref = t[is_close(t.kp, default[0]) & is_close(t.kw, default[1])]
         for kp in kps:
             for kw in kws:
-                g = t[_close(t.kp, kp) & _close(t.kw, kw)]
-                e = {m: _est(g, m) for m in ("roll_rms_deg", "mean_forward_speed_mps")}
-                d = bootstrap_diff(metric_values(_alive(g), "roll_rms_deg"), metric_values(_alive(ref), "roll_rms_deg"))
+                g = t[is_close(t.kp, kp) & is_close(t.kw, kw)]
+                e = {m: estimate_of(g, m) for m in ("roll_rms_deg", "mean_forward_speed_mps")}
+                d = bootstrap_diff(metric_values(alive_runs(g), "roll_rms_deg"), metric_values(alive_runs(ref), "roll_rms_deg"))
                 paired = g.merge(ref[["seed", "roll_rms_deg"]], on="seed", suffixes=("", "_ref"))
                 pmax = float((paired.roll_rms_deg - paired.roll_rms_deg_ref).abs().max()) if len(paired) else np.nan
                 est[terrain, kp, kw] = (e, d, pmax, g)
-                rows.append({"terrain": terrain, "k_phi_x": kp, "k_omega_x": kw, "runs": len(g), "falls": _falls(g)[0],
+                rows.append({"terrain": terrain, "k_phi_x": kp, "k_omega_x": kw, "runs": len(g), "falls": fall_count(g)[0],
                              "roll_rms_mean": e["roll_rms_deg"].mean, "roll_rms_lo": e["roll_rms_deg"].lo,
                              "roll_rms_hi": e["roll_rms_deg"].hi, "speed_mean": e["mean_forward_speed_mps"].mean,
                              "d_roll_vs_default": d.mean, "d_roll_lo": d.lo, "d_roll_hi": d.hi,
                              "max_abs_paired_d_roll": pmax})
-                body.append([tlabel, f"{kp:g}", f"{kw:g}", _kn(g), _ci(e["roll_rms_deg"], 4),
-                             _num(e["mean_forward_speed_mps"].mean, 4), _ci(d, 4), _num(pmax, 5)])
-    sec.table = (pd.DataFrame(rows), _md(
+                body.append([tlabel, f"{kp:g}", f"{kw:g}", falls_of(g), fmt_ci(e["roll_rms_deg"], 4),
+                             fmt_num(e["mean_forward_speed_mps"].mean, 4), fmt_ci(d, 4), fmt_num(pmax, 5)])
+    sec.table = (pd.DataFrame(rows), md_table(
         ["terrain", "K_phi_x", "K_omega_x", "falls/runs", "roll RMS [deg]", "speed [m/s]",
          f"Δ roll RMS vs {dflt.replace(' ', '')} [deg]", "max per-seed |Δ| [deg]"], body))
     with plt.rc_context(F.STYLE):
@@ -67,7 +67,7 @@ def roll_gains(data: RunsData) -> Section:
         for ax, (terrain, tlabel), letter in zip(axes, ters, "ab"):
             for j, kw in enumerate(kws):
                 ests = [est[terrain, kp, kw][0]["roll_rms_deg"] for kp in kps]
-                _errorbar(ax, np.arange(len(kps)) + (j - 1) * 0.12, ests, shades[j % 3], "os^"[j % 3],
+                errorbar(ax, np.arange(len(kps)) + (j - 1) * 0.12, ests, shades[j % 3], "os^"[j % 3],
                           f"K_omega_x = {kw:g} N m s/rad", ls="none")
             ref_key = (terrain, default[0], default[1])
             ref_mean = est[ref_key][0]["roll_rms_deg"].mean if ref_key in est else np.nan
@@ -94,7 +94,7 @@ def roll_gains(data: RunsData) -> Section:
         sec.numbers[f"max_abs_d_{terrain}"], sec.numbers[f"max_paired_{terrain}"] = dmax, pmax
         words.append(f"{tlabel}: roll RMS {min(means):.3f}-{max(means):.3f} deg over the grid, largest change of the "
                      f"mean against the default {dmax:.4f} deg, largest per-seed change {pmax:.5f} deg")
-    falls = sum(_falls(v[3])[0] for v in est.values())
+    falls = sum(fall_count(v[3])[0] for v in est.values())
     sec.numbers["falls"] = falls
     worst = max(sec.numbers[f"max_abs_d_{t}"] for t, _ in ters)
     paired = max(sec.numbers[f"max_paired_{t}"] for t, _ in ters)
@@ -132,12 +132,12 @@ def mass_model(data: RunsData) -> Section:
         for c in ctrls:
             for mm in models:
                 g = df[(df.terrain_kind == terrain) & (df.controller == c) & (df[col] == mm)]
-                e = {m: (_rate(g) if m == "fell" else _est(g, m)) for m, _, _ in metrics}
+                e = {m: (fall_rate(g) if m == "fell" else estimate_of(g, m)) for m, _, _ in metrics}
                 est[terrain, c, mm] = (e, g)
                 rows += [{"terrain": terrain, "controller": c, "mass_model": mm, "metric": m, "mean": x.mean,
                           "ci_lo": x.lo, "ci_hi": x.hi, "n": x.n} for m, x in e.items()]
-                body.append([tlabel, CONTROLLERS[c], mlabel[mm], _kn(g)] + [_ci(e[m], d) for m, _, d in metrics[1:]])
-    sec.table = (pd.DataFrame(rows), _md(["terrain", "controller", "M", "falls/runs"] + [lab for _, lab, _ in metrics[1:]],
+                body.append([tlabel, CONTROLLERS[c], mlabel[mm], falls_of(g)] + [fmt_ci(e[m], d) for m, _, d in metrics[1:]])
+    sec.table = (pd.DataFrame(rows), md_table(["terrain", "controller", "M", "falls/runs"] + [lab for _, lab, _ in metrics[1:]],
                                          body))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(2, 4, figsize=(7.2, 4.6), sharex=True, layout="constrained")
@@ -145,7 +145,7 @@ def mass_model(data: RunsData) -> Section:
         for r, (terrain, tlabel) in enumerate(ters):
             for k, c in enumerate(ctrls):
                 for col_i, (m, lab, _) in enumerate(metrics):
-                    _errorbar(axes[r, col_i], xs + (k - 0.5) * 0.12, [est[terrain, c, mm][0][m] for mm in models],
+                    errorbar(axes[r, col_i], xs + (k - 0.5) * 0.12, [est[terrain, c, mm][0][m] for mm in models],
                               F.COLORS[c], F.MARKERS[c], CONTROLLERS[c])
             for col_i, (m, lab, _) in enumerate(metrics):
                 axes[r, col_i].set_ylabel(lab)
@@ -164,17 +164,17 @@ def mass_model(data: RunsData) -> Section:
     for terrain, tlabel in ters:
         if ("proposed" in ctrls) and len(models) == 2:
             (ew, gw), (et, gt) = est[terrain, "proposed", "whole_robot"], est[terrain, "proposed", "trunk"]
-            v = bootstrap_diff(metric_values(_alive(gt), "mean_forward_speed_mps"),
-                               metric_values(_alive(gw), "mean_forward_speed_mps"))
+            v = bootstrap_diff(metric_values(alive_runs(gt), "mean_forward_speed_mps"),
+                               metric_values(alive_runs(gw), "mean_forward_speed_mps"))
             sec.numbers[f"speed_whole_{terrain}"] = ew["mean_forward_speed_mps"].mean
             sec.numbers[f"speed_trunk_{terrain}"] = et["mean_forward_speed_mps"].mean
-            words.append(f"{tlabel}: {_ci(et['mean_forward_speed_mps'], 3)} m/s with the trunk mass against "
-                         f"{_ci(ew['mean_forward_speed_mps'], 3)} m/s with the whole robot (Δ {_ci(v, 3)} m/s), roll "
-                         f"RMS {_ci(et['roll_rms_deg'], 2)} vs {_ci(ew['roll_rms_deg'], 2)} deg, falls {_kn(gt)} vs "
-                         f"{_kn(gw)}")
+            words.append(f"{tlabel}: {fmt_ci(et['mean_forward_speed_mps'], 3)} m/s with the trunk mass against "
+                         f"{fmt_ci(ew['mean_forward_speed_mps'], 3)} m/s with the whole robot (Δ {fmt_ci(v, 3)} m/s), roll "
+                         f"RMS {fmt_ci(et['roll_rms_deg'], 2)} vs {fmt_ci(ew['roll_rms_deg'], 2)} deg, falls {falls_of(gt)} vs "
+                         f"{falls_of(gw)}")
     if "vmc_fixed_swing" in ctrls and len(models) == 2:
         words.append("baseline (ii) falls, trunk vs whole robot: " + ", ".join(
-            f"{tl} {_kn(est[t, 'vmc_fixed_swing', 'trunk'][1])} vs {_kn(est[t, 'vmc_fixed_swing', 'whole_robot'][1])}"
+            f"{tl} {falls_of(est[t, 'vmc_fixed_swing', 'trunk'][1])} vs {falls_of(est[t, 'vmc_fixed_swing', 'whole_robot'][1])}"
             for t, tl in ters))
     sec.finding = "Proposed controller — " + "; ".join(words) + "." if words else ""
     return sec
@@ -239,7 +239,7 @@ def gain_sensitivity(data: RunsData, exp: ExperimentConfig | None = None) -> Sec
         return sec
     at_default = np.ones(len(df), dtype=bool)  # the reference: every varied gain at its base value
     for v in present.values():
-        at_default &= _close(df[f"axis_{v.path}"], v.default)
+        at_default &= is_close(df[f"axis_{v.path}"], v.default)
     ref = df[at_default]
     ters = terrains(df)
     factors = sorted({round(v.factor(x), 9) for v in present.values() for x in v.values})
@@ -252,23 +252,23 @@ def gain_sensitivity(data: RunsData, exp: ExperimentConfig | None = None) -> Sec
         for g, gain in present.items():
             for value in gain.values:
                 factor = round(gain.factor(value), 9)
-                v = df[(df.terrain_kind == terrain) & _close(df[f"axis_{gain.path}"], value)]
-                cells = [tlabel, f"{gain.label} x{factor:g} ({value:g})", _kn(v)]
+                v = df[(df.terrain_kind == terrain) & is_close(df[f"axis_{gain.path}"], value)]
+                cells = [tlabel, f"{gain.label} x{factor:g} ({value:g})", falls_of(v)]
                 row = {"terrain": terrain, "gain": g, "factor": factor, "value": value, "runs": len(v),
-                       "falls": _falls(v)[0]}
+                       "falls": fall_count(v)[0]}
                 for m, mlab, dig in metrics:
                     alive = m != "fell"
-                    e = bootstrap_diff(metric_values(_alive(v) if alive else v, m), metric_values(_alive(r) if alive else r, m))
+                    e = bootstrap_diff(metric_values(alive_runs(v) if alive else v, m), metric_values(alive_runs(r) if alive else r, m))
                     delta[terrain, g, factor, m] = e
                     row.update({f"d_{m}_mean": e.mean, f"d_{m}_lo": e.lo, f"d_{m}_hi": e.hi})
-                    cells.append(_ci(e, dig))
+                    cells.append(fmt_ci(e, dig))
                 rows.append(row)
                 body.append(cells)
-        body.append([tlabel, "reference (defaults)", _kn(r), _ci(_est(r, "mean_forward_speed_mps"), 3) + " m/s",
-                     _ci(_est(r, "roll_rms_deg"), 3) + " deg", _ci(_rate(r), 2)])
+        body.append([tlabel, "reference (defaults)", falls_of(r), fmt_ci(estimate_of(r, "mean_forward_speed_mps"), 3) + " m/s",
+                     fmt_ci(estimate_of(r, "roll_rms_deg"), 3) + " deg", fmt_ci(fall_rate(r), 2)])
     sec.table = (pd.DataFrame(rows), "Changes against the reference at the defaults (its absolute values in the "
                  "reference rows); mean [95 % CI] of the difference over seeds.\n\n"
-                 + _md(["terrain", "gain", "falls/runs"] + [lab for _, lab, _ in metrics], body))
+                 + md_table(["terrain", "gain", "falls/runs"] + [lab for _, lab, _ in metrics], body))
 
     def impact(g: str) -> float:  # ordering: the largest standardised change of any metric, either terrain
         vals = []
@@ -324,7 +324,7 @@ def gain_sensitivity(data: RunsData, exp: ExperimentConfig | None = None) -> Sec
     gr, tr, fr, dr = biggest("roll_rms_deg")
     fall_rows = [rw for rw in rows if rw["falls"] > 0]
     sec.numbers.update(max_d_speed=dv, max_d_roll=dr, n_variants_with_falls=len(fall_rows))
-    ref_falls = _falls(ref)
+    ref_falls = fall_count(ref)
     sec.finding = (
         f"Ranked by their largest change: {', '.join(named[g].label for g in top[:3])} matter most. The largest speed "
         f"change is {dv:+.3f} m/s ({named[gv].label} x{fv:g}, {tv}), the largest roll-RMS change {dr:+.3f} deg "

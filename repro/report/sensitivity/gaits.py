@@ -13,10 +13,10 @@ from repro.metrics.events import IMPACT_WINDOW_S
 from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import (
-    Section, _alive_not, _ci, _close, _errorbar, _est, _falls, _kn, _rate, controllers_of, ground_words,
+    Section, fallers, fmt_ci, is_close, errorbar, estimate_of, fall_count, falls_of, fall_rate, controllers_of, ground_words,
 )
 from repro.report.stats import bootstrap_ci, bootstrap_diff, metric_values
-from repro.report.tables import _md
+from repro.report.tables import md_table
 
 
 # ---------------------------------------------------------------- 2. stop time
@@ -39,14 +39,14 @@ def stop_time(data: RunsData) -> Section:
                ("touchdown_force_rate_n_per_s", "touchdown force rate [N/s]", 0))  # fmt: skip
 
     def cell(sw: bool, mu: float) -> pd.DataFrame:
-        return df[(df.on_contact == sw).to_numpy() & np.asarray(_close(df.mu, mu))]
+        return df[(df.on_contact == sw).to_numpy() & np.asarray(is_close(df.mu, mu))]
 
-    est = {(sw, mu, m): _est(cell(sw, mu), m, alive=False) for sw, *_ in gaits for mu in mus for m, _, _ in metrics}
+    est = {(sw, mu, m): estimate_of(cell(sw, mu), m, alive=False) for sw, *_ in gaits for mu in mus for m, _, _ in metrics}
     rows = [{"stance_on_contact": sw, "mu": mu, "metric": m, "mean": e.mean, "ci_lo": e.lo, "ci_hi": e.hi, "n": e.n}
             for (sw, mu, m), e in est.items()]  # fmt: skip
-    body = [[lab, f"{mu:g}", _kn(cell(sw, mu))] + [_ci(est[sw, mu, m], d) for m, _, d in metrics]
+    body = [[lab, f"{mu:g}", falls_of(cell(sw, mu))] + [fmt_ci(est[sw, mu, m], d) for m, _, d in metrics]
             for sw, lab, _, _ in gaits for mu in mus]  # fmt: skip
-    sec.table = (pd.DataFrame(rows), _md(["gait", "μ", "falls/runs"] + [lab for _, lab, _ in metrics], body))
+    sec.table = (pd.DataFrame(rows), md_table(["gait", "μ", "falls/runs"] + [lab for _, lab, _ in metrics], body))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 4, figsize=(9.6, 2.7), layout="constrained")
         for ax, (m, lab, _), letter in zip(axes, metrics, "abcd"):
@@ -55,7 +55,7 @@ def stop_time(data: RunsData) -> Section:
                 for mu in mus:  # every run, beside its cell's mean and CI
                     y = pd.to_numeric(cell(sw, mu)[m], errors="coerce").dropna()
                     ax.plot(np.full(len(y), mu + 3 * dx), y, ".", color=color, alpha=0.35, ms=3)
-                _errorbar(ax, [mu + dx for mu in mus], [est[sw, mu, m] for mu in mus], color, marker, glab)
+                errorbar(ax, [mu + dx for mu in mus], [est[sw, mu, m] for mu in mus], color, marker, glab)
             ax.axvline(0.05, color="#777777", lw=0.8, ls=":", label="paper's μ = 1/20")
             ax.set(xlabel="stop-time scale μ [-]", title=f"({letter}) {lab.split(' [')[0]}")
             ax.set_ylabel(lab)
@@ -81,9 +81,9 @@ def stop_time(data: RunsData) -> Section:
             key = "contact" if sw else "timed"
             sec.numbers.update({f"impact_mu0_{key}": i0.mean, f"impact_mu005_{key}": i5.mean,
                                 f"in_stop_mu005_{key}": f5.mean})
-            words.append(f"{glab}: at μ = 1/20, {_ci(f5, 2)} of touchdowns come after the stop segment has begun; "
-                         f"touchdown speed {_ci(v5, 3)} vs {_ci(v0, 3)} m/s and peak − stance load {_ci(i5, 0)} vs "
-                         f"{_ci(i0, 0)} N (difference {_ci(d, 0)} N) at μ = 1/20 vs 0")
+            words.append(f"{glab}: at μ = 1/20, {fmt_ci(f5, 2)} of touchdowns come after the stop segment has begun; "
+                         f"touchdown speed {fmt_ci(v5, 3)} vs {fmt_ci(v0, 3)} m/s and peak − stance load {fmt_ci(i5, 0)} vs "
+                         f"{fmt_ci(i0, 0)} N (difference {fmt_ci(d, 0)} N) at μ = 1/20 vs 0")
         sec.finding = "; ".join(words) + "."
     return sec
 
@@ -103,20 +103,20 @@ def pace_gait(data: RunsData) -> Section:
     rows, body = [], []
     for g in gaits:
         x = df[df.gait == g]
-        e = {"fell": _rate(x), "mean_forward_speed_mps": _est(x, "mean_forward_speed_mps"),
-             "roll_rms_deg": _est(x, "roll_rms_deg"), "distance_m": _est(x, "distance_m", alive=False),
-             "fall_time_s": bootstrap_ci(pd.to_numeric(_alive_not(x).fall_time_s, errors="coerce").dropna())}
+        e = {"fell": fall_rate(x), "mean_forward_speed_mps": estimate_of(x, "mean_forward_speed_mps"),
+             "roll_rms_deg": estimate_of(x, "roll_rms_deg"), "distance_m": estimate_of(x, "distance_m", alive=False),
+             "fall_time_s": bootstrap_ci(pd.to_numeric(fallers(x).fall_time_s, errors="coerce").dropna())}
         est[g] = (e, x)
         rows += [{"gait": g, "metric": m, "mean": v.mean, "ci_lo": v.lo, "ci_hi": v.hi, "n": v.n} for m, v in e.items()]
-        body.append([g, "Q⁻¹" if g == "trot" else "least squares", _kn(x), _ci(e["fall_time_s"], 2),
-                     _ci(e["mean_forward_speed_mps"], 3), _ci(e["roll_rms_deg"], 2), _ci(e["distance_m"], 2)])
-    sec.table = (pd.DataFrame(rows), _md(["gait", "force solve", "falls/runs", "fall time [s]",
+        body.append([g, "Q⁻¹" if g == "trot" else "least squares", falls_of(x), fmt_ci(e["fall_time_s"], 2),
+                     fmt_ci(e["mean_forward_speed_mps"], 3), fmt_ci(e["roll_rms_deg"], 2), fmt_ci(e["distance_m"], 2)])
+    sec.table = (pd.DataFrame(rows), md_table(["gait", "force solve", "falls/runs", "fall time [s]",
                                           "forward speed [m/s]", "roll RMS [deg]", "distance [m]"], body))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 4, figsize=(7.2, 2.5), layout="constrained")
         for ax, (m, lab, _), letter in zip(axes, metrics, "abcd"):
             for i, g in enumerate(gaits):
-                _errorbar(ax, [i], [est[g][0][m]], "#1f5fbf" if g == "trot" else "#b2182b", "o",
+                errorbar(ax, [i], [est[g][0][m]], "#1f5fbf" if g == "trot" else "#b2182b", "o",
                           {"trot": "trot (Q⁻¹)", "pace": "pace (least squares)"}[g], ls="none")
             for i, g in enumerate(gaits):
                 if not math.isfinite(est[g][0][m].mean):
@@ -136,13 +136,13 @@ def pace_gait(data: RunsData) -> Section:
     for g in gaits:
         e, x = est[g]
         sec.numbers[f"fall_rate_{g}"] = e["fell"].mean
-        txt = f"{g} fell in {_kn(x)} runs"
-        if _falls(x)[0]:
+        txt = f"{g} fell in {falls_of(x)} runs"
+        if fall_count(x)[0]:
             txt += f" (mean fall time {e['fall_time_s'].mean:.1f} s)"
         if e["mean_forward_speed_mps"].n:
-            txt += (f", survivors walked {_ci(e['mean_forward_speed_mps'], 3)} m/s with roll RMS "
-                    f"{_ci(e['roll_rms_deg'], 2)} deg")
-        txt += f", distance {_ci(e['distance_m'], 2)} m"
+            txt += (f", survivors walked {fmt_ci(e['mean_forward_speed_mps'], 3)} m/s with roll RMS "
+                    f"{fmt_ci(e['roll_rms_deg'], 2)} deg")
+        txt += f", distance {fmt_ci(e['distance_m'], 2)} m"
         words.append(txt)
     sec.finding = "With the least-squares force solve, " + "; ".join(words) + "."
     return sec

@@ -16,9 +16,9 @@ from repro.report.claims import (
     PHYSICS_EXPERIMENT, REFERENCE, ClaimResult, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
 )  # fmt: skip
 from repro.report.data import CONTROLLERS, RunsData
-from repro.report.sensitivity.common import Section, _alive, _errorbar, _est, _kn, _rate, base_value, experiment_config
+from repro.report.sensitivity.common import Section, alive_runs, errorbar, estimate_of, falls_of, fall_rate, base_value, experiment_config
 from repro.report.sensitivity.tuning import CLAIMS_FILE
-from repro.report.tables import _md
+from repro.report.tables import md_table
 
 SHORT_VERDICT = {"supported": "S", "refuted": "R", "inconclusive": "I", "no data": "–"}
 METRICS = (("fell", "fall rate [-]", False), ("mean_forward_speed_mps", "speed, no fall [m/s]", True),
@@ -59,7 +59,7 @@ def physics_sensitivity(data: RunsData) -> Section:
             for name, runs in cases]  # fmt: skip
     body.append(["**across settings**", ""] + [f"**{robust.get(c, 'no data')}**" for c in ids])
     n_ref = len(cases[0][1])
-    md = _md(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
+    md = md_table(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
     sec.table = (pd.DataFrame(rows), md)
     sec.figure = _figure(cases)
     kept = [c for c in ids if robust.get(c) == "robust"]
@@ -92,11 +92,11 @@ def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
                 ax = axes[row, col]
                 for k, c in enumerate(ctrls):
                     groups = [g[(g.controller == c).to_numpy() & (g.terrain_kind == kind).to_numpy()] for _, g in cases]
-                    ests = [_rate(g) if metric == "fell" else _est(g, metric) for g in groups]
-                    _errorbar(ax, x + (k - 1) * 0.22, ests, F.COLORS[c], F.MARKERS[c],
+                    ests = [fall_rate(g) if metric == "fell" else estimate_of(g, metric) for g in groups]
+                    errorbar(ax, x + (k - 1) * 0.22, ests, F.COLORS[c], F.MARKERS[c],
                               CONTROLLERS[c] if (row, col) == (0, 0) else None)
                     for xi, g in zip(x, groups):  # every run that the mean rests on, as a dot
-                        v = pd.to_numeric((_alive(g) if alive else g)[metric], errors="coerce").dropna().to_numpy(float)
+                        v = pd.to_numeric((alive_runs(g) if alive else g)[metric], errors="coerce").dropna().to_numpy(float)
                         ax.plot(np.full(len(v), xi + (k - 1) * 0.22 + 0.08), v, ".", color=F.COLORS[c], ms=2, alpha=0.35)
                 ax.axvspan(-0.5, 0.5, color="0.9", zorder=0)
                 ax.set_ylabel(ylabel)
@@ -107,6 +107,6 @@ def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
     caption = ("Headline metrics per MuJoCo setting (shaded: the reference at the defaults; each other column changes "
                "one setting): fall rate with its 95 % interval, and over the runs that did not fall the forward speed and "
                "roll RMS (mean, 95 % bootstrap CI, every run as a dot). Per controller: "
-               + ", ".join(f"{CONTROLLERS[c]} {_kn(cases[0][1][cases[0][1].controller == c])} falls at the reference"
+               + ", ".join(f"{CONTROLLERS[c]} {falls_of(cases[0][1][cases[0][1].controller == c])} falls at the reference"
                            for c in ctrls) + ".")
     return F.FigureResult("fig_sens_physics_sensitivity", "Headline metrics across MuJoCo settings", fig, caption)

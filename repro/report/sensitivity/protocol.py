@@ -12,10 +12,10 @@ from repro.report import figures as F
 from repro.report.data import CONTROLLERS, RunsData
 from repro.config.schema import RunConfig
 from repro.report.sensitivity.common import (
-    Section, _ci, _close, _errorbar, _est, _kn, _rate, durations_words, experiment_config, ground_words, or_words,
+    Section, fmt_ci, is_close, errorbar, estimate_of, falls_of, fall_rate, durations_words, experiment_config, ground_words, or_words,
     push_words,
 )
-from repro.report.tables import _md
+from repro.report.tables import md_table
 
 DIRECTIONS = (("sagittal", "(a) sagittal push (±x)"), ("lateral", "(b) lateral push (±y)"))
 
@@ -42,15 +42,15 @@ def push_recovery(data: RunsData) -> Section:
         for c in ctrls:
             cells = [d, CONTROLLERS[c]]
             for j in impulses:
-                g = df[(df.direction == d).to_numpy() & (df.controller == c).to_numpy() & _close(df.impulse, j)]
-                e = _rate(g)
+                g = df[(df.direction == d).to_numpy() & (df.controller == c).to_numpy() & is_close(df.impulse, j)]
+                e = fall_rate(g)
                 surv = 1.0 - e.mean if e.n else np.nan
                 survival[d, c, j] = (surv, 1.0 - e.hi if e.has_ci else surv, 1.0 - e.lo if e.has_ci else surv, g)
                 rows.append({"direction": d, "controller": c, "impulse_ns": j, "runs": len(g),
                              "falls": int(g.fell.astype(bool).sum()), "survival": surv})
                 cells.append(f"{len(g) - int(g.fell.astype(bool).sum())}/{len(g)}")
             body.append(cells)
-    sec.table = (pd.DataFrame(rows), _md(["push", "controller"] + [f"{j:g} N s" for j in impulses], body))
+    sec.table = (pd.DataFrame(rows), md_table(["push", "controller"] + [f"{j:g} N s" for j in impulses], body))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.2, 2.8), sharey=True, layout="constrained")
         for ax, (d, title) in zip(axes, DIRECTIONS):
@@ -100,21 +100,21 @@ def contact_model(data: RunsData) -> Section:
     for c in ctrls:
         for k in kinds:
             g = df[(df.controller == c).to_numpy() & (df.terrain_kind == k).to_numpy()]
-            e = {m: _est(g, m, alive=alive) for m, _, _, alive in metrics}
-            e["fell"] = _rate(g)
+            e = {m: estimate_of(g, m, alive=alive) for m, _, _, alive in metrics}
+            e["fell"] = fall_rate(g)
             est[c, k] = e
             rows.append({"controller": c, "terrain": k, "runs": len(g), **{f"{m}_mean": x.mean for m, x in e.items()},
                          **{f"{m}_lo": x.lo for m, x in e.items()}, **{f"{m}_hi": x.hi for m, x in e.items()}})
-            body.append([CONTROLLERS[c], "plane" if k == "plane" else "heightfield (flat)", _kn(g)]
-                        + [_ci(e[m], dig) for m, _, dig, _ in metrics])
-    sec.table = (pd.DataFrame(rows), _md(["controller", "ground", "falls/runs"] + [lab for _, lab, _, _ in metrics], body))
+            body.append([CONTROLLERS[c], "plane" if k == "plane" else "heightfield (flat)", falls_of(g)]
+                        + [fmt_ci(e[m], dig) for m, _, dig, _ in metrics])
+    sec.table = (pd.DataFrame(rows), md_table(["controller", "ground", "falls/runs"] + [lab for _, lab, _, _ in metrics], body))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(1, 4, figsize=(9.6, 2.6), layout="constrained")
         panels = [("fell", "fall rate [-]")] + [(m, lab) for m, lab, _, _ in metrics]
         for ax, (m, lab), letter in zip(axes, panels, "abcd"):
             for i, c in enumerate(ctrls):
                 x = np.arange(len(kinds)) + (i - 1) * 0.08
-                _errorbar(ax, x, [est[c, k][m] for k in kinds], F.COLORS[c], F.MARKERS[c], CONTROLLERS[c])
+                errorbar(ax, x, [est[c, k][m] for k in kinds], F.COLORS[c], F.MARKERS[c], CONTROLLERS[c])
             ax.set_xticks(range(len(kinds)), ["plane" if k == "plane" else "heightfield" for k in kinds])
             ax.set(title=f"({letter}) {lab.split(' [')[0]}", ylabel=lab)
         F._figure_legend(fig, axes)
@@ -129,7 +129,7 @@ def contact_model(data: RunsData) -> Section:
             p, h = est[c, "plane"], est[c, "flat"]
             sec.numbers[f"contacts_plane_{c}"] = p["contacts_per_stance_foot"].mean
             sec.numbers[f"contacts_hfield_{c}"] = h["contacts_per_stance_foot"].mean
-            words.append(f"{CONTROLLERS[c]}: falls {_ci(p['fell'], 2)} on the plane vs {_ci(h['fell'], 2)} on the "
+            words.append(f"{CONTROLLERS[c]}: falls {fmt_ci(p['fell'], 2)} on the plane vs {fmt_ci(h['fell'], 2)} on the "
                          f"heightfield, {p['contacts_per_stance_foot'].mean:.2f} vs "
                          f"{h['contacts_per_stance_foot'].mean:.2f} contacts per stance foot")
     sec.finding = "; ".join(words) + "." if words else ""
@@ -151,16 +151,16 @@ def latency(data: RunsData) -> Section:
     for c in ctrls:
         cells = [CONTROLLERS[c]]
         for lat in lats:
-            g = df[(df.controller == c).to_numpy() & _close(df.lat_ms, lat)]
-            est[c, lat] = _rate(g)
+            g = df[(df.controller == c).to_numpy() & is_close(df.lat_ms, lat)]
+            est[c, lat] = fall_rate(g)
             rows.append({"controller": c, "latency_ms": lat, "runs": len(g), "falls": int(g.fell.astype(bool).sum())})
-            cells.append(_kn(g))
+            cells.append(falls_of(g))
         body.append(cells)
-    sec.table = (pd.DataFrame(rows), _md(["controller"] + [f"{lat:g} ms: falls/runs" for lat in lats], body))
+    sec.table = (pd.DataFrame(rows), md_table(["controller"] + [f"{lat:g} ms: falls/runs" for lat in lats], body))
     with plt.rc_context(F.STYLE):
         fig, ax = plt.subplots(figsize=(3.6, 2.6), layout="constrained")
         for i, c in enumerate(ctrls):
-            _errorbar(ax, np.array(lats) + (i - 1) * 0.08, [est[c, lat] for lat in lats], F.COLORS[c], F.MARKERS[c],
+            errorbar(ax, np.array(lats) + (i - 1) * 0.08, [est[c, lat] for lat in lats], F.COLORS[c], F.MARKERS[c],
                       CONTROLLERS[c])
         ax.set(xlabel="control latency [ms]", ylabel="fall rate [-]", ylim=(-0.05, 1.05))
         ax.set_xticks(lats)

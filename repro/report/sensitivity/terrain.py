@@ -10,10 +10,10 @@ from repro.report import figures as F
 from repro.config.schema import UnevenTerrain
 from repro.report.data import RunsData
 from repro.report.sensitivity.common import (
-    SECTIONS, Section, _ci, _close, _errorbar, _est, _fell, _falls, _kn, _rate, controllers_of,
+    SECTIONS, Section, fmt_ci, is_close, errorbar, estimate_of, fell_mask, fall_count, falls_of, fall_rate, controllers_of,
 )
 from repro.report.stats import bootstrap_ci, bootstrap_diff, metric_values
-from repro.report.tables import _md
+from repro.report.tables import md_table
 
 
 # ---------------------------------------------------------------- 5. terrain scale
@@ -58,25 +58,25 @@ def terrain_scale(data: RunsData) -> Section:
     if not parts:
         return sec
     df = pd.concat(parts, ignore_index=True)
-    df["fell_on_patch"] = _fell(df) & (~df.left_patch.astype(bool) | (pd.to_numeric(df.fall_time_s) < df.t_leave_s))
+    df["fell_on_patch"] = fell_mask(df) & (~df.left_patch.astype(bool) | (pd.to_numeric(df.fall_time_s) < df.t_leave_s))
     sizes = sorted(df.terrain_size_x.unique(), reverse=True)
     heights = sorted(df.terrain_height.unique())
     rows, body, est = [], [], {}
     for s in sizes:
         for h in heights:
-            g = df[_close(df.terrain_size_x, s) & _close(df.terrain_height, h)]
-            e = {"fell": _rate(g), "contact_slip_mps": _est(g, "contact_slip_mps", alive=False),
-                 "slip_on_patch_mps": _est(g, "slip_on_patch_mps", alive=False),
-                 "distance_m": _est(g, "distance_m", alive=False)}
+            g = df[is_close(df.terrain_size_x, s) & is_close(df.terrain_height, h)]
+            e = {"fell": fall_rate(g), "contact_slip_mps": estimate_of(g, "contact_slip_mps", alive=False),
+                 "slip_on_patch_mps": estimate_of(g, "slip_on_patch_mps", alive=False),
+                 "distance_m": estimate_of(g, "distance_m", alive=False)}
             est[s, h] = (e, g)
             nl = int(g.left_patch.astype(bool).sum())
-            rows.append({"size_m": s, "height_m": h, "runs": len(g), "falls": _falls(g)[0],
+            rows.append({"size_m": s, "height_m": h, "runs": len(g), "falls": fall_count(g)[0],
                          "falls_on_patch": int(g.fell_on_patch.sum()), "left_patch": nl,
                          **{f"{m}_{k}": getattr(x, k) for m, x in e.items()
                             for k in ("mean", "lo", "hi")}})
-            body.append([f"{s:g}", f"{h:.2f}", _kn(g), f"{int(g.fell_on_patch.sum())}", f"{nl}/{len(g)}",
-                         _ci(e["distance_m"], 2), _ci(e["contact_slip_mps"], 4), _ci(e["slip_on_patch_mps"], 4)])
-    sec.table = (pd.DataFrame(rows), _md(
+            body.append([f"{s:g}", f"{h:.2f}", falls_of(g), f"{int(g.fell_on_patch.sum())}", f"{nl}/{len(g)}",
+                         fmt_ci(e["distance_m"], 2), fmt_ci(e["contact_slip_mps"], 4), fmt_ci(e["slip_on_patch_mps"], 4)])
+    sec.table = (pd.DataFrame(rows), md_table(
         ["patch [m]", "terrain z [m]", "falls/runs", "falls on the patch", "left the patch", "distance [m]",
          "contact-point slip [m/s]", "contact-point slip on the patch [m/s]"], body))
     palette = ("#1f5fbf", "#2a9d3c", "#e07b00", "#b2182b", "#6a3d9a")  # largest patch first
@@ -90,7 +90,7 @@ def terrain_scale(data: RunsData) -> Section:
             x = np.asarray(heights) + (k - 1.5) * 0.1 * step
             c, lab = palette[k % len(palette)], f"{s:g} m x {s:g} m patch"
             for ax, m in zip(axes, ("fell", "slip_on_patch_mps", "distance_m")):
-                _errorbar(ax, x, [est[s, h][0][m] for h in heights], c, "osd^v"[k % 5], lab)
+                errorbar(ax, x, [est[s, h][0][m] for h in heights], c, "osd^v"[k % 5], lab)
             if 0.5 * s < walk:  # the walk reaches this patch's edge
                 axes[2].axhline(0.5 * s, color=c, lw=0.8, ls=":")
         axes[0].set(ylabel="fall rate [-]", title="(a) fall rate", ylim=(-0.05, 1.05))
@@ -110,13 +110,13 @@ def terrain_scale(data: RunsData) -> Section:
         "patch's minimum height.")
     words = []
     for s in sizes:
-        g = df[_close(df.terrain_size_x, s)]
+        g = df[is_close(df.terrain_size_x, s)]
         nl = int(g.left_patch.astype(bool).sum())
         slip = bootstrap_ci(metric_values(g, "slip_on_patch_mps"))
-        sec.numbers[f"fall_rate_{s:g}"] = _rate(g).mean
+        sec.numbers[f"fall_rate_{s:g}"] = fall_rate(g).mean
         sec.numbers[f"left_{s:g}"] = nl
-        txt = (f"{s:g} m: falls {_kn(g)} ({int(g.fell_on_patch.sum())} on the patch), slip on the patch "
-               f"{_ci(slip, 4)} m/s")
+        txt = (f"{s:g} m: falls {falls_of(g)} ({int(g.fell_on_patch.sum())} on the patch), slip on the patch "
+               f"{fmt_ci(slip, 4)} m/s")
         if nl:
             tl = pd.to_numeric(g.t_leave_s, errors="coerce").dropna()
             txt += (f", a foot left the patch in {nl}/{len(g)} runs"
@@ -126,7 +126,7 @@ def terrain_scale(data: RunsData) -> Section:
     hi = [h for h in heights if h > 0.24 + 1e-9]
     if lo and hi:
         for s in sizes:
-            g = df[_close(df.terrain_size_x, s)]
+            g = df[is_close(df.terrain_size_x, s)]
             a = metric_values(g[g.terrain_height > 0.24 + 1e-9], "slip_on_patch_mps")
             b = metric_values(g[g.terrain_height <= 0.24 + 1e-9], "slip_on_patch_mps")
             d = bootstrap_diff(a, b)

@@ -17,8 +17,8 @@ from repro.config.files import GAINS_DIR, PROJECT_ROOT
 from repro.report import figures as F
 from repro.report.claims import ClaimResult, evaluate_claims, headline_claims, load_claims, retarget_to
 from repro.report.data import CONTROLLERS, RunsData, load_runs
-from repro.report.sensitivity.common import Section, _alive, _est, _kn, _num
-from repro.report.tables import _md
+from repro.report.sensitivity.common import Section, alive_runs, estimate_of, falls_of, fmt_num
+from repro.report.tables import md_table
 
 CLAIMS_FILE = PROJECT_ROOT / "reports" / "claims.yaml"
 HAND = "controller-comparison"
@@ -88,13 +88,13 @@ def tuning(data: RunsData) -> Section:
         for kind in ("flat", "uneven"):
             for df in (hand_df, tuned_df):
                 g = df[(df.controller == c).to_numpy() & (df.terrain_kind == kind).to_numpy()]
-                speed = _est(g, "mean_forward_speed_mps") if len(_alive(g)) else None
-                cells.append(f"{_kn(g)}, {_num(speed.mean, 3) if speed else '–'}")
-                rows.append({"claim": f"falls/{c}/{kind}/{'hand' if df is hand_df else 'tuned'}", "falls": _kn(g),
+                speed = estimate_of(g, "mean_forward_speed_mps") if len(alive_runs(g)) else None
+                cells.append(f"{falls_of(g)}, {fmt_num(speed.mean, 3) if speed else '–'}")
+                rows.append({"claim": f"falls/{c}/{kind}/{'hand' if df is hand_df else 'tuned'}", "falls": falls_of(g),
                              "speed_mps": speed.mean if speed else np.nan})
         body2.append(cells)
-    md = _md(["claim", "hand-picked", "effect [95 % CI]", "tuned", "effect [95 % CI]"], body, ["l"] * 5)
-    md += "\n" + _md(["controller", "flat, hand-picked: falls, speed", "flat, tuned", "uneven 0.20 m, hand-picked",
+    md = md_table(["claim", "hand-picked", "effect [95 % CI]", "tuned", "effect [95 % CI]"], body, ["l"] * 5)
+    md += "\n" + md_table(["controller", "flat, hand-picked: falls, speed", "flat, tuned", "uneven 0.20 m, hand-picked",
                       "uneven 0.20 m, tuned"], body2)
     sec.table = (pd.DataFrame(rows), md)
     sec.figure = _figure(tables) if tables else None
