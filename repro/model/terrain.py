@@ -322,24 +322,18 @@ def add_terrain(
     leaving the patch lands on ground instead of falling forever (and never touches both).
     flat: the same hfield and plane with every height 0 (one contact model for flat and uneven).
     """
-    if isinstance(cfg, PlaneTerrain):
+    surface = terrain_surface(cfg, seed)
+    if surface.heights is None:
         _add_ground_plane(root, 0.0, friction)
-        return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
-    if isinstance(cfg, FlatTerrain):
-        heights = np.zeros((cfg.y_dim, cfg.x_dim))
-    else:
-        heights = webots_uneven_heights(cfg, seed)
-    hmin = float(heights.min())
-    hmax = float(heights.max())
-    span = hmax - hmin
+        return surface
+    heights = surface.heights
+    hmin, span = hfield_placement(heights)
     hfield_kwargs: dict = {}
-    if span > 1e-9:
+    if float(heights.max()) - hmin > 1e-9:
         # MuJoCo reads the XML ``elevation`` list top row first (image convention, y = +size
         # first) and flips it into hfield_data, whose row 0 is y = -size; so we pass rows reversed.
         hfield_kwargs["elevation"] = heights[::-1].ravel().tolist()
-    else:
-        # Constant field: MuJoCo would divide by a zero range; zero data at z = hmin is exact.
-        span = 1e-3
+    # else a constant field: MuJoCo would divide by a zero range; zero data at z = hmin is exact.
     hfield = root.asset.add(
         "hfield",
         name="terrain_hfield",
@@ -352,9 +346,40 @@ def add_terrain(
     root.worldbody.add(
         "geom", name="terrain", type="hfield", hfield=hfield, pos=[0, 0, hmin], material=mat, **_ground_geom_kwargs(friction)
     )
-    _add_ground_plane(root, hmin - FALLBACK_DROP, friction)
+    _add_ground_plane(root, surface.plane_height, friction)
+    return surface
 
+
+def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int) -> TerrainSurface:
+    """The ground's surface description alone (no MJCF): what `add_terrain` builds the geoms from."""
+    if isinstance(cfg, PlaneTerrain):
+        return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
+    if isinstance(cfg, FlatTerrain):
+        heights = np.zeros((cfg.y_dim, cfg.x_dim))
+    else:
+        heights = webots_uneven_heights(cfg, seed)
     frozen = np.array(heights, dtype=float)
     frozen.setflags(write=False)
+    hmin = float(frozen.min())
     start = float(_triangulated(frozen, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
     return TerrainSurface(cfg.kind, frozen, float(cfg.size_x), float(cfg.size_y), hmin - FALLBACK_DROP, start)
+
+
+def hfield_placement(heights: np.ndarray) -> tuple[float, float]:
+    """(z of the hfield geom, size[2] of the hfield): absolute heights without a post-compile step."""
+    hmin, hmax = float(heights.min()), float(heights.max())
+    span = hmax - hmin
+    return hmin, (span if span > 1e-9 else 1e-3)
+
+
+def compiled_hfield_data(heights: np.ndarray) -> np.ndarray:
+    """What MuJoCo's compiler makes of `add_terrain`'s elevation list: the heights as float32, normalised to
+    [0, 1] in float32 (zeros for a constant field). Rows as `heights` (row 0 at y = -size).
+
+    Written straight into a compiled model (repro.sim.models), so the compile need not be repeated; the
+    tests compare it with a fresh compile, bit for bit."""
+    h = np.asarray(heights).astype(np.float32)
+    lo, hi = h.min(), h.max()
+    if float(heights.max()) - float(heights.min()) <= 1e-9:
+        return np.zeros(h.size, dtype=np.float32)
+    return ((h - lo) / (hi - lo)).ravel()

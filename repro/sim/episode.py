@@ -16,13 +16,14 @@ from typing import Callable
 import mujoco
 import numpy as np
 import pandas as pd
+from dm_control.mujoco import wrapper
 
 from repro.config.schema import RunConfig
 from repro.control.controllers import make_controller
 from repro.model.robot import foot_clearance, nominal_joint_angles
-from repro.model.scene import build_scene
 from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
+from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_table, physics_rate_sensordata
 from repro.sim.physics import QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
@@ -44,11 +45,12 @@ class EpisodeResult:
 
 
 def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
-    """The compiled scene with the run's drawn conditions written into the model."""
-    scene = build_scene(cfg)
-    physics = QuadrupedPhysics.from_mjcf_model(scene.mjcf_model)
+    """The compiled scene with the run's drawn conditions written into the model: a copy of the model
+    this process compiled for the run's structure, with the run's ground written in (repro.sim.models)."""
+    model, terrain = scene_model(cfg)
+    physics = QuadrupedPhysics.from_model(wrapper.MjModel(model))
     apply_to_model(physics.model.ptr, physics.data.ptr, cfg.conditions)
-    return physics, scene.terrain
+    return physics, terrain
 
 
 def initial_state(physics: QuadrupedPhysics, cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:

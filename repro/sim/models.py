@@ -1,0 +1,154 @@
+"""Compiled models kept per model structure, so a worker compiles each structure once.
+
+Building the scene (dm_control MJCF -> XML -> MuJoCo's compiler) costs ~25-70 ms per run, more than a
+5 s episode's overhead budget. What a run changes within one structure (the robot, the physics options,
+the ground's kind and grid) is the heightfield's heights, which the compiler only copies and normalises;
+so the first run of a structure compiles it, and every later run takes a copy of that compiled model and
+writes its own heights into it (hfield data, the field's z range and the two ground geoms' heights, as
+the compiler would have). The drawn conditions are then applied as before (repro.sim.conditions).
+
+tests/test_models.py checks every array of the model and whole episodes against fresh compiles, bit for
+bit, for flat, uneven and randomized runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from repro.config.schema import RunConfig
+from repro.model.terrain import TerrainSurface, compiled_hfield_data, hfield_placement, terrain_surface
+
+# Structures a worker keeps (each a few hundred kB): a sweep has one to a handful.
+CACHE_SIZE = 8
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    model: mujoco.MjModel  # never stepped: each run steps a copy
+    hfield: int  # ids in the model, -1 for a plane
+    terrain_geom: int
+    ground_geom: int
+
+
+_cache: OrderedDict[str, _Compiled] = OrderedDict()
+
+
+def structure_key(cfg: RunConfig) -> str:
+    """What the compiled model depends on besides the heights: everything build_scene reads but the
+    terrain's height parameters and seed."""
+    t = cfg.terrain
+    grid = None if t.kind == "plane" else [t.size_x, t.size_y, t.x_dim, t.y_dim]
+    blob = {"robot": cfg.robot.model_dump(mode="json"), "timestep": cfg.physics.timestep,
+            "integrator": cfg.physics.integrator, "friction": cfg.physics.friction, "ground": grid}  # fmt: skip
+    return json.dumps(blob, sort_keys=True)
+
+
+def compile_scene(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
+    """A fresh compile of the run's scene (the reference the cache must equal)."""
+    from repro.model.scene import build_scene  # dm_control's MJCF: imported only when a structure is new
+
+    scene = build_scene(cfg)
+    model = mujoco.MjModel.from_xml_string(scene.mjcf_model.to_xml_string(), scene.mjcf_model.get_assets())
+    return model, scene.terrain
+
+
+def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
+    """The run's compiled model (a private copy, free to change) and its ground."""
+    key = structure_key(cfg)
+    entry = _cache.get(key)
+    if entry is None:
+        model, terrain = compile_scene(cfg)
+        _cache[key] = _entry(model)
+        if len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+        return copy.copy(model), terrain
+    _cache.move_to_end(key)
+    model = copy.copy(entry.model)
+    terrain = terrain_surface(cfg.terrain, cfg.terrain_seed)
+    if entry.hfield >= 0:
+        _write_heights(model, entry, terrain)
+    return model, terrain
+
+
+def clear_cache() -> None:
+    _cache.clear()
+
+
+def _entry(model: mujoco.MjModel) -> _Compiled:
+    hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain_hfield")
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    return _Compiled(copy.copy(model), hfield, geom, ground)
+
+
+def _write_heights(model: mujoco.MjModel, entry: _Compiled, terrain: TerrainSurface) -> None:
+    """What the compiler derives from the heights (repro.model.terrain.add_terrain), written in place with
+    the compiler's own arithmetic (MuJoCo 4.0 src/user/user_objects.cc: mjCGeom::Compile, ComputeAABB,
+    GetRBound, mjCBoundingVolumeHierarchy::MakeBVH; src/engine/engine_setconst.c: setStat)."""
+    heights = terrain.heights
+    hmin, span = hfield_placement(heights)
+    h, g = entry.hfield, entry.terrain_geom
+    adr = model.hfield_adr[h]
+    model.hfield_data[adr : adr + heights.size] = compiled_hfield_data(heights)
+    size = model.hfield_size[h]
+    size[2] = span
+    model.geom_pos[g, 2] = hmin
+    model.geom_pos[entry.ground_geom, 2] = terrain.plane_height
+    model.geom_size[g] = [size[0], size[1], 0.25 * size[2] + 0.5 * size[3]]
+    # aabb (centre, half size) of the (min, max) box [-s0, -s1, -s3] .. [s0, s1, s2]
+    lo, hi = [-size[0], -size[1], -size[3]], [size[0], size[1], size[2]]
+    model.geom_aabb[g] = [(b + a) / 2 for a, b in zip(lo, hi)] + [(b - a) / 2 for a, b in zip(lo, hi)]
+    model.geom_rbound[g] = math.sqrt(size[0] * size[0] + size[1] * size[1] + max(size[2] * size[2], size[3] * size[3]))
+    model.geom_sameframe[g] = _SAMEFRAME_BODY if hmin == 0.0 else _SAMEFRAME_BODYROT
+    _world_bvh(model)
+    _box_statistics(model)
+
+
+# mjtSameFrame: a world geom with the identity orientation is at the body frame when its position is 0
+_SAMEFRAME_BODY, _SAMEFRAME_BODYROT = 1, 3
+_MJ_EPS = 1e-14  # mjEPS of the user model
+
+
+def _world_bvh(model: mujoco.MjModel) -> None:
+    """The world body's bounding volumes from its geoms' aabbs (MakeBVH with identity frames)."""
+    adr, num = model.body_bvhadr[0], model.body_bvhnum[0]
+    nodes = range(adr, adr + num)
+    leaves = {int(model.bvh_nodeid[i]): i for i in nodes if model.bvh_nodeid[i] >= 0}
+    for i in nodes:
+        geoms = [model.bvh_nodeid[i]] if model.bvh_nodeid[i] >= 0 else list(leaves)
+        lo, hi = [math.inf] * 3, [-math.inf] * 3
+        for gid in geoms:
+            c, e, p = model.geom_aabb[gid, :3], model.geom_aabb[gid, 3:], model.geom_pos[gid]
+            for k in range(3):  # the box's corners, moved by the geom's position (identity rotations)
+                lo[k] = min(lo[k], (c[k] - e[k]) + p[k], (c[k] + e[k]) + p[k])
+                hi[k] = max(hi[k], (c[k] - e[k]) + p[k], (c[k] + e[k]) + p[k])
+        for k in range(3):
+            if abs(lo[k] - hi[k]) < _MJ_EPS:
+                lo[k], hi[k] = lo[k] - _MJ_EPS, hi[k] + _MJ_EPS
+        model.bvh_aabb[i] = [(hi[k] + lo[k]) / 2 for k in range(3)] + [(hi[k] - lo[k]) / 2 for k in range(3)]
+
+
+def _box_statistics(model: mujoco.MjModel) -> None:
+    """stat.center and stat.extent: the box around bodies, joints, sites and geoms at qpos0 (setStat)."""
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    rbound = model.geom_rbound.copy()
+    for i in np.flatnonzero(rbound <= 0):  # planes and hfields without a bounding sphere
+        if model.geom_type[i] == mujoco.mjtGeom.mjGEOM_PLANE:
+            sx, sy = model.geom_size[i, :2]
+            rbound[i] = max(sx, sy) * 0.1 if (sx or sy) else 0.01
+        elif model.geom_type[i] == mujoco.mjtGeom.mjGEOM_HFIELD:
+            rbound[i] = max(model.hfield_size[model.geom_dataid[i]]) * 0.1
+    points = np.vstack([d.xpos[1:], d.xipos[1:], d.xanchor, d.site_xpos])
+    lo = np.minimum(np.minimum(points.min(axis=0), (d.geom_xpos - rbound[:, None]).min(axis=0)), 1e10)
+    hi = np.maximum(np.maximum(points.max(axis=0), (d.geom_xpos + rbound[:, None]).max(axis=0)), -1e10)
+    model.stat.center[:] = (lo + hi) * 0.5
+    if hi[0] > lo[0]:
+        model.stat.extent = max(1e-5, max(hi[0] - lo[0], max(hi[1] - lo[1], hi[2] - lo[2])))

@@ -1,0 +1,91 @@
+"""A compiled model reused across runs (repro.sim.models) equals a fresh compile, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from repro.config.experiment import expand, load_experiment
+from repro.config.schema import RunConfig
+from repro.sim import models
+from repro.sim.episode import run_episode
+
+
+def _fields(m) -> dict[str, np.ndarray]:
+    """Every array of the model, and of its options, statistics and visual settings."""
+    out = {}
+    for owner, prefix in ((m, ""), (m.opt, "opt."), (m.stat, "stat."), (m.vis, "vis.")):
+        for name in dir(owner):
+            if name.startswith("_"):
+                continue
+            try:
+                value = getattr(owner, name)
+            except Exception:  # properties that need arguments or are not readable
+                continue
+            if isinstance(value, (np.ndarray, float, int)):
+                out[prefix + name] = np.asarray(value)
+    return out
+
+
+def _cfg(terrain, seed: int = 0, **extra) -> RunConfig:
+    return RunConfig.model_validate({"terrain": terrain, "seed": seed, "duration": 1.0, "stats_start": 0.25} | extra)
+
+
+# one structure, heights changing from run to run (flat is the uneven grid at zero amplitude); a 1.5 m
+# field, whose z range exceeds the hfield base (the bounding sphere takes the other branch); the plane
+SEQUENCE = [
+    _cfg({"kind": "uneven"}, 0), _cfg({"kind": "uneven", "height": 0.3}, 7), _cfg("flat", 3),
+    _cfg({"kind": "uneven", "height": 1.5, "flat_start": 0.0}, 2), _cfg({"kind": "uneven", "height": 0.22}, 11),
+    _cfg("flat", 5), _cfg("plane", 1), _cfg("plane", 2),
+]  # fmt: skip
+
+
+def test_reused_model_equals_a_fresh_compile_in_every_array():
+    models.clear_cache()
+    for cfg in SEQUENCE:
+        reused, terrain = models.scene_model(cfg)
+        fresh, fresh_terrain = models.compile_scene(cfg)
+        a, b = _fields(reused), _fields(fresh)
+        assert a.keys() == b.keys()
+        differ = [k for k in b if not np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f")]
+        assert differ == [], f"{cfg.terrain.kind} seed {cfg.seed}: {differ}"
+        if fresh_terrain.heights is not None:
+            assert np.array_equal(terrain.heights, fresh_terrain.heights)
+        assert (terrain.plane_height, terrain.start_height) == (fresh_terrain.plane_height, fresh_terrain.start_height)
+
+
+def test_the_copy_is_private_and_the_cache_is_bounded():
+    models.clear_cache()
+    cfg = SEQUENCE[0]
+    m1, _ = models.scene_model(cfg)
+    m1.body_mass[:] *= 2.0  # what the drawn conditions do to a run's model
+    m2, _ = models.scene_model(cfg)
+    assert not np.array_equal(m1.body_mass, m2.body_mass)
+    for dt in (0.0025, 0.00125, 0.001, 0.000625, 0.0005, 0.00025, 0.0002, 0.000125, 0.0001, 0.00005):
+        models.scene_model(cfg.model_copy(update={"physics": cfg.physics.model_copy(update={"timestep": dt})}))
+    assert len(models._cache) == models.CACHE_SIZE
+
+
+def _randomized() -> list[RunConfig]:
+    """Runs with drawn conditions (friction, masses, centre of mass, motors, latency, start pose), uneven and flat."""
+    out = []
+    for name in ("terrain-sweep", "latency"):
+        runs = expand(load_experiment(name))
+        out += [r.config.model_copy(update={"duration": 1.0, "stats_start": 0.25}) for r in runs[:: len(runs) // 2][:2]]
+    assert all(c.randomize is not None for c in out)
+    return out
+
+
+@pytest.mark.parametrize("cfg", [SEQUENCE[0], SEQUENCE[1], SEQUENCE[2], SEQUENCE[6], *_randomized()],
+                         ids=lambda c: f"{c.terrain.kind}-{c.seed}-{'randomized' if c.randomize else 'nominal'}")  # fmt: skip
+def test_an_episode_on_a_reused_model_equals_one_on_a_fresh_build(cfg):
+    models.clear_cache()
+    fresh = run_episode(cfg)  # compiles the structure
+    other = cfg.model_copy(update={"seed": cfg.seed + 100})  # same structure, other heights and start
+    run_episode(other)
+    models._cache[models.structure_key(cfg)] = models._entry(models.compile_scene(other)[0])  # pristine: other's
+    reused = run_episode(cfg)
+    assert fresh.status == reused.status and fresh.reason == reused.reason
+    for a, b in ((fresh.timeseries, reused.timeseries), (fresh.contacts, reused.contacts)):
+        assert list(a.columns) == list(b.columns) and list(a.dtypes) == list(b.dtypes)
+        np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())  # NaN where NaN, every other value exact
