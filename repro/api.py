@@ -105,7 +105,7 @@ def run_experiment(
 
     if pending:
         try:
-            results = _executor(executor, jobs, pending, store, record, address)
+            results = _executor(executor, jobs, pending, store, recorder() if record else None, address)
             with Progress(
                 TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                 TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
@@ -133,13 +133,20 @@ def _write_summaries(store: RunStore, experiments: list[ExperimentConfig], plann
         write_experiment_summary(store, exp.name, ids)
 
 
-def _executor(kind: str, jobs: int, runs: list[PlannedRun], store: RunStore, record: bool, address: str | None):
+def recorder():
+    """The writer of a run's recording.rrd, passed to the store (which does not import the recording)."""
+    from repro.record.recording import write_recording
+
+    return write_recording
+
+
+def _executor(kind: str, jobs: int, runs: list[PlannedRun], store: RunStore, recorder, address: str | None):
     if kind == "local":
-        return local_executor(jobs, runs, store, record)
+        return local_executor(jobs, runs, store, recorder)
     if kind == "ray":
         from repro.store.ray_executor import ray_executor
 
-        return ray_executor(jobs, runs, store, record, address)
+        return ray_executor(jobs, runs, store, recorder, address)
     raise ValueError(f"unknown executor '{kind}' (known: local, ray)")
 
 

@@ -69,7 +69,7 @@ def recording_overhead(cfg: RunConfig, pairs: int = 20) -> dict[str, Any]:
 
     def timed(root: str, c: dict, record: bool) -> tuple[float, float, dict]:
         cpu0, t0 = _cpu_s(), time.perf_counter()
-        summary = execute_run("bench", c, root, {}, record)
+        summary = execute_run("bench", c, root, {}, write_recording if record else None)
         return time.perf_counter() - t0, _cpu_s() - cpu0, summary
 
     wall, cpu, added, added_cpu, size = [], [], [], [], 0
@@ -283,4 +283,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "worker_memory": worker_memory(2 if quick else 40, 4 if quick else 200, 0.5 if quick else 20.0),
     }
     out["chosen_timestep_ms"] = chosen_timestep(out["timestep_study"])
+    from repro.bench_sweep import sweep_figures
+
+    out["sweep"] = sweep_figures(quick)  # issue 20: mj_step's share of a sweep, per-run overhead, one run
     return out

@@ -61,3 +61,27 @@ def print_bench(r: dict[str, Any], console: Console) -> None:
     w = r["worker_memory"]
     console.print(f"worker peak RSS, recorded runs on 2 workers: {w['runs_small']} runs {w['worker_rss_small_mb']:.0f} MB, "
                   f"{w['runs_large']} runs {w['worker_rss_large_mb']:.0f} MB ({w['growth_pct']:+.1f} %)")  # fmt: skip
+
+    if "sweep" in r:
+        print_sweep(r["sweep"], console)
+
+
+def print_sweep(s: dict[str, Any], console: Console) -> None:
+    """Issue 20's figures (repro.bench_sweep): CPU-seconds are what a busy machine does not distort."""
+    t = Table("sweep", "mj_step / CPU", "mj_step / workers' wall", "CPU per run", "runs/s", "runs per CPU-s",
+              "core per worker", "start-up", "start-up CPU",
+              title="sweeps, 2 workers, no recording, steady state (first to last finished run); "
+                    "mj_step's CPU estimated from its wall time by the workers' share of a core")  # fmt: skip
+    for key in ("sweep_long", "sweep_short"):
+        row = s[key]
+        t.add_row(f"{row['runs']} x {row['duration_s']:g} s", f"{row['mj_step_share_pct']:.0f} %",
+                  f"{row['mj_step_share_of_worker_wall_pct']:.0f} %", f"{row['cpu_per_run_ms']:.1f} ms",
+                  _f(row["runs_per_s"]), _f(row["runs_per_cpu_s"]), _f(row["core_share"]),
+                  f"{row['startup_s']:.2f} s", f"{row['startup_cpu_s']:.2f} s")  # fmt: skip
+    console.print(t)
+    p, o = s["per_run"], s["one_run"]
+    console.print(f"per-run overhead outside mj_step ({p['runs']} runs of {p['duration_s']:g} s, one process, median): "
+                  f"{p['overhead_cpu_ms']:.1f} ms CPU, {p['overhead_wall_ms']:.1f} ms wall (run {p['run_cpu_ms']:.1f} ms "
+                  f"CPU, mj_step {p['mj_step_ms']:.1f} ms wall)")  # fmt: skip
+    console.print(f"one run as a process (repro run flat-trot --no-record, median of {o['repeats']}): "
+                  f"{o['wall_s']:.2f} s wall, {o['cpu_s']:.2f} s CPU")  # fmt: skip

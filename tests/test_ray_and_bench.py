@@ -84,7 +84,9 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     out = tmp_path / "bench.json"
     res = runner.invoke(app, ["bench", "--quick", "--json", str(out)])
     assert res.exit_code == 0, res.output
-    for words in ("control loop", "recording: a run with vs without", "timestep study", "chosen timestep", "workers:", "driver peak RSS", "worker peak RSS"):
+    for words in ("control loop", "recording: a run with vs without", "timestep study", "chosen timestep", "workers:",
+                  "driver peak RSS", "worker peak RSS", "sweeps, 2 workers", "per-run overhead outside mj_step",
+                  "one run as a process"):  # fmt: skip
         assert words in res.output
     data = json.loads(out.read_text())
     assert {row["terrain"] for row in data["loop"]} == {"flat", "uneven"}
@@ -94,6 +96,12 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     assert data["scaling"]["runs"] == 4 and data["driver_memory"]["rss_small_mb"] > 0
     assert data["worker_memory"]["worker_rss_small_mb"] > 50  # a worker holds at least the simulation's imports
     assert [r["terrain"] for r in data["recording"]] == ["flat", "uneven"]
+    sweep = data["sweep"]  # issue 20: every run of each sweep finished; shares are fractions of measured times
+    for key, runs in (("sweep_long", 4), ("sweep_short", 6)):
+        row = sweep[key]
+        assert row["runs"] == runs and set(row["statuses"]) <= {"ok", "fell"} and row["steady_cpu_s"] > 0
+        assert row["mj_step_cpu_s"] > 0 and row["mj_step_share_pct"] > 0 and row["startup_s"] > 0
+    assert sweep["per_run"]["run_cpu_ms"] > sweep["per_run"]["overhead_cpu_ms"] > 0 and sweep["one_run"]["cpu_s"] > 0
     for row in data["recording"]:  # a recorded run wrote a real file; times are positive, never asserted as speeds
         assert row["pairs"] == 2 and row["file_mb"] > 0.01 and row["run_wall_s"] > 0 and row["write_alone_s"] > 0
         assert row["build_parts_s"] > 0 and row["rerun_alone_s"] > 0

@@ -29,7 +29,7 @@ CFG = RunConfig(duration=1.0, stats_start=0.5)
 
 
 def _run(root: Path, record: bool = True, cfg: RunConfig = CFG) -> Path:
-    summary = execute_run(EXPERIMENT, cfg.model_dump(mode="json"), str(root), {}, record)
+    summary = execute_run(EXPERIMENT, cfg.model_dump(mode="json"), str(root), {}, rec.write_recording if record else None)
     assert summary["status"] == "ok", summary.get("traceback") or summary
     return root / EXPERIMENT / summary["run_id"]
 

@@ -12,6 +12,7 @@ import rerun as rr
 
 from repro.config.schema import RunConfig
 from repro.record import compare, view
+from repro.record.recording import write_recording
 from repro.record.series import plot_path
 from repro.store.execute import execute_run
 from repro.store.runstore import RECORDING_FILE
@@ -29,7 +30,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
     for controller in CONTROLLERS:
         for seed in (0, 1):
             cfg = RunConfig.model_validate({"duration": 0.4, "stats_start": 0.2, "seed": seed, "controller": {"name": controller}})
-            summary = execute_run(EXPERIMENT, cfg.model_dump(mode="json"), str(root), {}, True)
+            summary = execute_run(EXPERIMENT, cfg.model_dump(mode="json"), str(root), {}, write_recording)
             assert summary["status"] == "ok", summary
             folders.append(root / EXPERIMENT / summary["run_id"])
     return root, folders

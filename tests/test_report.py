@@ -27,7 +27,7 @@ DURATION, STATS_START = 2.0, 0.5
 
 def _run(store: RunStore, experiment: str, axes: dict, **cfg) -> str:
     c = RunConfig.model_validate({"duration": DURATION, "stats_start": STATS_START, **cfg})
-    s = execute_run(experiment, c.model_dump(mode="json"), str(store.root), axes, record=False)
+    s = execute_run(experiment, c.model_dump(mode="json"), str(store.root), axes)
     assert s["status"] in ("ok", "fell"), s.get("error")
     return run_id(c)
 

@@ -129,7 +129,7 @@ def test_report_never_reads_a_damaged_run(tmp_path):
     """A damaged run of an experiment the report reads: one line naming it, exit 2, nothing written."""
     store = RunStore(tmp_path / "pristine")
     cfg = RunConfig.model_validate({"duration": 0.4, "stats_start": 0.2})
-    s = execute_run("controller-comparison", cfg.model_dump(mode="json"), str(store.root), {"seed": 0}, False)
+    s = execute_run("controller-comparison", cfg.model_dump(mode="json"), str(store.root), {"seed": 0}, None)
     assert s["status"] == "ok"
     write_experiment_summary(store, "controller-comparison", {s["run_id"]})
     cases = (("timeseries.parquet", _zero_4k, "timeseries.parquet: content differs"),
@@ -157,7 +157,7 @@ def test_report_readers_skip_damaged_runs(tmp_path):
     ids = []
     for seed in (0, 1):
         cfg = RunConfig.model_validate({"duration": 0.4, "stats_start": 0.2, "seed": seed})
-        ids.append(execute_run("stop-time", cfg.model_dump(mode="json"), str(store.root), {"seed": seed}, False)["run_id"])
+        ids.append(execute_run("stop-time", cfg.model_dump(mode="json"), str(store.root), {"seed": seed}, None)["run_id"])
     write_experiment_summary(store, "stop-time", set(ids))
     (store.run_dir("stop-time", ids[0]) / "summary.json").write_text("{}")
     data = load_runs(store.root, {"stop-time": "test"})
@@ -312,7 +312,7 @@ def test_report_skip_damaged_leaves_the_damaged_run_out(tmp_path):
     for seed, terrain in ((1, "flat"), (0, "flat"), (0, "uneven")):
         cfg = RunConfig.model_validate({"duration": 0.4, "stats_start": 0.2, "seed": seed, "terrain": terrain})
         axes = {"terrain": terrain, "seed": seed}
-        s = execute_run("controller-comparison", cfg.model_dump(mode="json"), str(store.root), axes, False)
+        s = execute_run("controller-comparison", cfg.model_dump(mode="json"), str(store.root), axes, None)
         ids.append(s["run_id"])
     write_experiment_summary(store, "controller-comparison", set(ids))
     _zero_4k(store.run_dir("controller-comparison", ids[0]) / "timeseries.parquet")
@@ -353,3 +353,44 @@ def test_files_where_folders_belong(store, tmp_path):
     _ = [line for line in res.output.splitlines() if line.strip()]
     assert res.exit_code == 2 and _ == [f"error: {tmp_path / 'other' / 'mini'}: not a folder (the run store keeps "
                                         "the runs of mini there)"], res.output
+
+
+def test_the_store_does_not_import_the_recording():
+    """Issue 19: the caller passes the recording's writer in (repro.api.recorder)."""
+    code = ("import sys, repro.store.execute, repro.store.runstore, repro.store.ray_executor\n"
+            "print(sorted(m for m in sys.modules if m.startswith('repro.record')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_config_yaml_is_the_text_of_safe_dump():
+    """config.yaml is written with libyaml's emitter where it is there: the same text as before, for the runs of
+    every experiment (drawn conditions, pushes, sweeps of nested fields)."""
+    import yaml
+
+    from repro.config.experiment import expand, list_experiments, load_experiment
+    from repro.store.runstore import config_dict, config_yaml
+
+    n = 0
+    for name in list_experiments():
+        exp = load_experiment(str(name))
+        if exp.sweep or not exp.include:
+            for run in expand(exp)[:3]:
+                assert config_yaml(run.config) == yaml.safe_dump(config_dict(run.config), sort_keys=False)
+                n += 1
+    assert n > 50
+
+
+def test_a_run_folder_reads_back_as_the_episode_tables(tmp_path):
+    """The tables are written from their column arrays (no pandas conversion): pandas.read_parquet gives the
+    episode's frames, every column, dtype and value."""
+    from repro.sim.episode import run_episode
+    from repro.store.runstore import CONTACTS_FILE, TIMESERIES_FILE
+
+    cfg = RunConfig.model_validate({"terrain": "uneven", "duration": 0.5, "stats_start": 0.25, "randomize": "nominal"})
+    s = execute_run("mini", cfg.model_dump(mode="json"), str(tmp_path), {"seed": 0}, None)
+    folder = tmp_path / "mini" / s["run_id"]
+    episode = run_episode(cfg)
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / TIMESERIES_FILE), episode.timeseries, check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / CONTACTS_FILE), episode.contacts, check_exact=True)
+    assert RunStore(tmp_path).verify_run("mini", s["run_id"]) is None

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from dm_control import mjcf
@@ -149,6 +150,13 @@ def _proto_height_sequence(
     flat_bounds: bool = False,
 ) -> np.ndarray:
     """The PROTO's ``height [...]`` list, in the order the template emits it (R2023b loops)."""
+    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds) * size_z).ravel()
+
+
+@lru_cache(maxsize=64)
+def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_center: bool, flat_bounds: bool) -> np.ndarray:
+    """The PROTO's heights before its last step, the scaling by size.y: the noise of a seed, kept for the
+    runs that differ in the amplitude only (a terrain-height sweep draws each seed's noise once)."""
     perm = webots_permutation(seed)
     dirs = webots_directions()
     i = np.arange(x_dim - 1, -1, -1, dtype=np.float64)  # for (i = xDimension-1; i >= 0; --i)
@@ -164,7 +172,8 @@ def _proto_height_sequence(
         height = height * (1.0 - _gaussian2d(x - 0.5, y - 0.5, 1, 0, 0, 0.2, 0.2))
     if flat_bounds:
         height = height * _gaussian2d(x - 0.5, y - 0.5, 1, 0, 0, 0.2, 0.2)
-    return (height * size_z).ravel()
+    height.setflags(write=False)
+    return height
 
 
 def webots_raw_heights(cfg: UnevenTerrain, seed: int) -> np.ndarray:

@@ -67,7 +67,12 @@ def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.DataFrame:
-    """The columns above from physics-rate sensordata rows (n, nsensordata)."""
+    """The table of `contact_arrays` as a DataFrame."""
+    return pd.DataFrame(contact_arrays(sensordata, ids, terrain, timestep), copy=False)
+
+
+def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:
+    """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each."""
     s = foot_contact_state(sensordata, ids)
     n = len(sensordata)
     count, force, point = s["count"], s["force"], s["point"]
@@ -82,8 +87,8 @@ def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.D
     fn, ft = np.where(touching, fn, 0.0), np.where(touching, ft, 0.0)
     slip = np.where(touching, slip, np.nan)
     blocks = [count, fn, ft, s["linvel"][..., 2], slip]
-    data = np.column_stack([np.arange(n) * timestep] + blocks)
-    df = pd.DataFrame(data, columns=COLUMNS)
+    data = np.ascontiguousarray(np.column_stack([np.arange(n) * timestep] + blocks).T)
+    arrays = dict(zip(COLUMNS, data))
     for col in contact_cols("n"):
-        df[col] = df[col].astype(np.int8)
-    return df
+        arrays[col] = arrays[col].astype(np.int8)
+    return arrays

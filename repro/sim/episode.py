@@ -24,10 +24,10 @@ from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.models import scene_model
-from repro.sim.contacts import ContactLog, contact_table, physics_rate_sensordata
-from repro.sim.physics import QuadrupedPhysics
+from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
+from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
-from repro.sim.timeseries import StepLog, build_timeseries
+from repro.sim.timeseries import StepLog, frame, timeseries_arrays
 
 @dataclass
 class EpisodeResult:
@@ -42,6 +42,9 @@ class EpisodeResult:
     physics_time_s: float  # wall time spent inside mj_step
     backend: str = "python"  # which control step ran (repro.sim.steppers); results are identical
     terrain: TerrainSurface | None = None  # the ground it ran on (the recording draws it, not rebuilt)
+    # the two tables' columns, one contiguous array each (the store writes parquet from them directly)
+    timeseries_arrays: dict[str, np.ndarray] | None = None
+    contacts_arrays: dict[str, np.ndarray] | None = None
 
 
 def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
@@ -53,7 +56,15 @@ def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
     return physics, terrain
 
 
-def initial_state(physics: QuadrupedPhysics, cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:
+def episode_physics(cfg: RunConfig) -> tuple[EpisodePhysics, TerrainSurface]:
+    """As make_physics, on the loop's light physics (no dm_control wrappers)."""
+    model, terrain = scene_model(cfg)
+    physics = EpisodePhysics(model)
+    apply_to_model(model, physics.data.ptr, cfg.conditions)
+    return physics, terrain
+
+
+def initial_state(physics: QuadrupedPhysics | EpisodePhysics, cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:
     """Balance pose over the start pad, with a small random trunk tilt drawn from the run seed (or the
     drawn conditions' tilt and velocity)."""
     d = physics.data
@@ -74,7 +85,7 @@ def initial_state(physics: QuadrupedPhysics, cfg: RunConfig, terrain: TerrainSur
 def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, backend: str | None = None) -> EpisodeResult:
     """`backend`: the control step's implementation (repro.sim.steppers; None = $REPRO_BACKEND or auto)."""
     wall0 = time.perf_counter()
-    physics, terrain = make_physics(cfg)
+    physics, terrain = episode_physics(cfg)
     rng = np.random.default_rng(cfg.seed)
     initial_state(physics, cfg, terrain, rng)
     m, d = physics.model.ptr, physics.data.ptr
@@ -132,11 +143,12 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 
-    timeseries = build_timeseries(log, physics, terrain, cfg)
+    ts_arrays = timeseries_arrays(log, physics, terrain, cfg)
     _, _, control_sensordata, _ = log.arrays()
-    contacts = contact_table(
+    contact_columns = contact_arrays(
         physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep
     )
+    timeseries, contacts = frame(ts_arrays), frame(contact_columns)
     return EpisodeResult(
         config=cfg,
         timeseries=timeseries,
@@ -149,4 +161,6 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         physics_time_s=physics_time,
         backend=step.backend,
         terrain=terrain,
+        timeseries_arrays=ts_arrays,
+        contacts_arrays=contact_columns,
     )

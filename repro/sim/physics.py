@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -40,9 +41,12 @@ def quat_to_rpy_array(q: np.ndarray) -> np.ndarray:
     )
 
 
-class QuadrupedPhysics(mjcf.Physics):
+class _Named:
     """Named access to the quadruped: index arrays resolved once by name (`ids`); the loop reads the
     raw arrays through them (repro.sim.steppers: observe and its C twin), tests and replays through these helpers."""
+
+    model: Any
+    data: Any
 
     @cached_property
     def ids(self) -> "_Ids":
@@ -54,6 +58,30 @@ class QuadrupedPhysics(mjcf.Physics):
     def foot_positions(self) -> np.ndarray:
         """(4, 3) world positions of the foot sites (kinematics must be current)."""
         return self.data.site_xpos[self.ids.foot_sites].copy()
+
+
+class QuadrupedPhysics(_Named, mjcf.Physics):
+    """dm_control's Physics of the quadruped (what its cameras and named indexing need: the report's figures)."""
+
+
+class _Handle:
+    """`.ptr` is the raw MuJoCo struct, every other attribute is its own (dm_control's wrappers' interface)."""
+
+    __slots__ = ("ptr",)
+
+    def __init__(self, ptr) -> None:
+        self.ptr = ptr
+
+    def __getattr__(self, name: str):
+        return getattr(self.ptr, name)
+
+
+class EpisodePhysics(_Named):
+    """The quadruped on a raw MjModel and a fresh MjData: what the episode loop needs, without building
+    dm_control's named indexers (~4 ms a run). Same interface as QuadrupedPhysics for the loop."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model, self.data = _Handle(model), _Handle(mujoco.MjData(model))
 
 
 class _Ids:

@@ -83,7 +83,18 @@ class StepLog:
 
 
 def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
-    """Derive every column of the layout above from the raw log (vectorised, after the episode).
+    """The timeseries table (`timeseries_arrays` as a DataFrame)."""
+    return frame(timeseries_arrays(log, physics, terrain, cfg))
+
+
+def frame(arrays: dict[str, np.ndarray]) -> pd.DataFrame:
+    """Named columns -> DataFrame, in their order (one float64 block and one int8 block)."""
+    return pd.DataFrame(arrays, copy=False)
+
+
+def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarray]:
+    """Derive every column of the layout above from the raw log (vectorised, after the episode): one
+    contiguous array per column, in COLUMNS order (what the parquet writer takes without conversion).
 
     Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics.
     """
@@ -130,7 +141,8 @@ def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
          foot_h[:, :, [0, 2]], foot_w],
         axis=2,
     ).reshape(n, -1)  # fmt: skip
-    df = pd.DataFrame(np.column_stack([trunk_block, joints, legs]), columns=COLUMNS)
+    by_column = np.ascontiguousarray(np.column_stack([trunk_block, joints, legs]).T)
+    arrays = dict(zip(COLUMNS, by_column))
     for col in leg_cols("swing") + leg_cols("contact"):
-        df[col] = df[col].astype(np.int8)
-    return df
+        arrays[col] = arrays[col].astype(np.int8)
+    return arrays

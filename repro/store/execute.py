@@ -67,8 +67,16 @@ def condition_summary(cfg: RunConfig) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict[str, Any], record: bool) -> dict:
-    """Simulate one run and write its folder. Never raises for a bad episode: errors are recorded."""
+# Writes a run's recording file: (episode result, summary, path) -> None. The store does not know what a
+# recording is: the caller passes the writer in (repro.api: repro.record.recording.write_recording), a
+# module-level function, so that it pickles to the workers by name.
+Recorder = Callable[[Any, dict, Path], None]
+
+
+def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict[str, Any],
+                recorder: Recorder | None = None) -> dict:  # fmt: skip
+    """Simulate one run and write its folder (with a recording if a `recorder` is given). Never raises for
+    a bad episode: errors are recorded."""
     cfg = RunConfig.model_validate(cfg_json)
     store = RunStore(Path(root))
     started = now()
@@ -76,14 +84,14 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path
-        writers: dict[str, Callable[[Path], None]] = {CONTACTS_FILE: functools.partial(write_parquet, result.contacts)}
-        if record:
-            from repro.record.recording import write_recording
-
-            writers[RECORDING_FILE] = functools.partial(write_recording, result, summary)
+        contacts = result.contacts if result.contacts_arrays is None else result.contacts_arrays
+        writers: dict[str, Callable[[Path], None]] = {CONTACTS_FILE: functools.partial(write_parquet, contacts)}
+        if recorder:
+            writers[RECORDING_FILE] = functools.partial(recorder, result, summary)
         # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
         prov = provenance(started) | {"control_backend": result.backend}
-        store.write_run(experiment, cfg, result.timeseries, summary, prov, writers)
+        timeseries = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
+        store.write_run(experiment, cfg, timeseries, summary, prov, writers)
         return summary
     except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
         return {
@@ -150,12 +158,13 @@ def plan_pending(
 RECORDED_RUNS_PER_WORKER = 20
 
 
-def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: bool) -> Iterable[dict]:
+def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder: Recorder | None) -> Iterable[dict]:
     """Yield summaries as local worker processes finish them (in-process for one job, unless it records
     more runs than a process should: see RECORDED_RUNS_PER_WORKER)."""
+    record = bool(recorder)
     if len(runs) <= 1 or (jobs <= 1 and not (record and len(runs) > RECORDED_RUNS_PER_WORKER)):
         for run in runs:
-            yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, record)
+            yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
     # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
     # no fork of this process, which may hold threads: rich's progress refresh).
@@ -173,7 +182,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, record: b
                     inflight.add(
                         pool.submit(
                             execute_run, run.experiment, run.config.model_dump(mode="json"), str(store.root),
-                            run.axes, record,
+                            run.axes, recorder,
                         )
                     )  # fmt: skip
                 finished, inflight = wait(inflight, return_when=FIRST_COMPLETED)

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from repro.config.experiment import PlannedRun
+from repro.store.execute import Recorder
 from repro.store.runstore import RunStore
 
 _ray_tasks: dict[bool, Any] = {}  # the remote function, with and without recording, created once ray is imported
@@ -31,14 +32,14 @@ def _import_ray():
     return ray
 
 
-def simulate_to_payload(experiment: str, cfg_json: dict[str, Any], axes: dict[str, Any], record: bool) -> dict:
+def simulate_to_payload(experiment: str, cfg_json: dict[str, Any], axes: dict[str, Any], recorder: Recorder | None) -> dict:
     """On a worker: simulate into a private temporary store, return every file's bytes."""
     import tempfile
 
     from repro.store.execute import execute_run
 
     with tempfile.TemporaryDirectory() as tmp:
-        summary = execute_run(experiment, cfg_json, tmp, axes, record)
+        summary = execute_run(experiment, cfg_json, tmp, axes, recorder)
         files: dict[str, bytes] = {}
         run_dir = Path(tmp) / experiment / summary["run_id"]
         if summary.get("status") != "error" and run_dir.is_dir():
@@ -61,9 +62,10 @@ def _check_reachable(address: str, timeout_s: float = 3.0) -> None:
 
 
 def ray_executor(
-    jobs: int, runs: list[PlannedRun], store: RunStore, record: bool, address: str | None
+    jobs: int, runs: list[PlannedRun], store: RunStore, recorder: Recorder | None, address: str | None
 ) -> Iterator[dict]:
     """Connect (or start a local instance) now, so a bad address fails before any progress is shown."""
+    record = bool(recorder)
     ray = _import_ray()
     if not ray.is_initialized():
         if address and address != "auto":
@@ -79,7 +81,7 @@ def ray_executor(
     if record not in _ray_tasks:  # max_calls=0: a worker is never replaced
         _ray_tasks[record] = ray.remote(max_calls=RECORDED_RUNS_PER_RAY_WORKER if record else 0)(simulate_to_payload)
     task = _ray_tasks[record]
-    refs = [task.remote(r.experiment, r.config.model_dump(mode="json"), r.axes, record) for r in runs]
+    refs = [task.remote(r.experiment, r.config.model_dump(mode="json"), r.axes, recorder) for r in runs]
     return _collect(ray, refs, store)
 
 

@@ -25,6 +25,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterator
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -60,6 +61,15 @@ def config_dict(cfg: RunConfig) -> dict[str, Any]:
     return cfg.model_dump(mode="json")
 
 
+# libyaml's emitter where PyYAML has it: the same text as yaml.safe_dump (tests/test_store_integrity.py), 4x faster
+_YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def config_yaml(cfg: RunConfig) -> str:
+    """config.yaml of a run: its resolved config."""
+    return yaml.dump(config_dict(cfg), Dumper=_YAML_DUMPER, sort_keys=False)
+
+
 def run_id(cfg: RunConfig) -> str:
     blob = json.dumps({"config": config_dict(cfg), "code": code_version()}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -84,6 +94,16 @@ def _git_state() -> tuple[str | None, bool | None]:
 
 
 def provenance(started: datetime) -> dict[str, Any]:
+    """Where and with what a run ran: the same for every run of a process but its start time and worker."""
+    return _versions() | {
+        "worker": f"{platform.node()}:{os.getpid()}",  # which machine and process ran it (Ray: which node)
+        "started_utc": started.astimezone(timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+@lru_cache(maxsize=1)
+def _versions() -> dict[str, Any]:
+    """The code and platform part of the provenance (once per process: platform.platform() runs programs)."""
     import dm_control
     import mujoco
     import numpy
@@ -100,8 +120,6 @@ def provenance(started: datetime) -> dict[str, Any]:
         "python": platform.python_version(),
         "platform": platform.platform(),
         "machine": platform.machine(),
-        "worker": f"{platform.node()}:{os.getpid()}",  # which machine and process ran it (Ray: which node)
-        "started_utc": started.astimezone(timezone.utc).isoformat(timespec="seconds"),
     }
 
 
@@ -398,7 +416,7 @@ class RunStore:
         self,
         experiment: str,
         cfg: RunConfig,
-        timeseries: pd.DataFrame | None,
+        timeseries: pd.DataFrame | Columns | None,
         summary: dict[str, Any],
         prov: dict[str, Any],
         writers: dict[str, Callable[[Path], None]] | None = None,
@@ -408,7 +426,7 @@ class RunStore:
         The writers (the recording) run on threads of their own while the parquet file is written: its
         encoding releases the GIL, so what holds the GIL (the table's conversion, the YAML) is done
         first. Any error of a writer is raised here, and the run is then not complete."""
-        config_text = yaml.safe_dump(config_dict(cfg), sort_keys=False)
+        config_text = config_yaml(cfg)
         # DataFrame.to_parquet(index=False) in two steps (GIL-bound, GIL-free), without dictionary pages:
         # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
         table = None if timeseries is None else _arrow(timeseries)
@@ -486,13 +504,19 @@ def _plain_name(name: str) -> str:
     return name
 
 
-def _arrow(df: pd.DataFrame) -> pa.Table:
-    return pa.Table.from_pandas(df, preserve_index=False)
+Columns = dict[str, np.ndarray]
 
 
-def write_parquet(df: pd.DataFrame, path: Path) -> None:
+def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
+    """A run's table as arrow columns, named and typed as the frame's (read back by pandas.read_parquet as the
+    same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
+    columns = {name: s.to_numpy() for name, s in table.items()} if isinstance(table, pd.DataFrame) else table
+    return pa.Table.from_arrays([pa.array(v) for v in columns.values()], names=list(columns))
+
+
+def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
     """A run's table as parquet, without dictionary pages (its floats are nearly all distinct)."""
-    pq.write_table(_arrow(df), path, use_dictionary=False)
+    pq.write_table(_arrow(table), path, use_dictionary=False)
 
 
 def now() -> datetime:

@@ -195,7 +195,9 @@ def repair_store(check: StoreCheck, jobs: int = 1) -> Repair:
             continue
         by_record[_records(store, exp, rid)].append(planned)
     for record, runs in by_record.items():
-        for summary in local_executor(jobs, runs, store, record) if runs else ():
+        if record:  # the store does not import the recording: its writer is passed in
+            from repro.record.recording import write_recording
+        for summary in local_executor(jobs, runs, store, write_recording if record else None) if runs else ():
             name = f"{summary['experiment']}/{summary['run_id']}"
             if summary.get("status") == "error":
                 rep.failed.append(f"{name}: the rerun failed: {summary.get('error')}")
