@@ -55,6 +55,11 @@ def run(
     max_runs: Annotated[Optional[int], typer.Option("--max-runs", help="refuse sweeps above this many runs (default 10000)")] = None,
 ) -> None:
     """Run an experiment (all its sweep points) into the run store; finished runs are reused, damaged ones redone."""
+    import os
+    import sys
+
+    if "mujoco" not in sys.modules:  # runs never render: no OpenGL backend to import (here and in the workers)
+        os.environ["MUJOCO_GL"] = "disable"
     from repro.api import Interrupted, run_experiment
     from repro.config.experiment import MAX_RUNS
     from repro.config.files import ConfigError
