@@ -108,13 +108,17 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarr
     ids = physics.ids
     m = physics.model.ptr
     d = mujoco.MjData(m)
-    foot_w = np.empty((n, 4, 3))
-    rot = np.empty((n, 3, 3))
+    # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
+    sites = np.empty((n, m.nsite, 3))
+    frames = np.empty((n, 9))
+    state, site_xpos, trunk_xmat, kinematics = d.qpos, d.site_xpos, d.xmat[ids.trunk_body], mujoco.mj_kinematics
     for k in range(n):
-        d.qpos[:] = qpos[k]
-        mujoco.mj_kinematics(m, d)
-        foot_w[k] = d.site_xpos[ids.foot_sites]
-        rot[k] = d.xmat[ids.trunk_body].reshape(3, 3)
+        state[:] = qpos[k]
+        kinematics(m, d)
+        sites[k] = site_xpos
+        frames[k] = trunk_xmat
+    foot_w = sites[:, ids.foot_sites]
+    rot = frames.reshape(n, 3, 3)
     trunk = qpos[:, 0:3]
     foot_h = np.einsum("nli,nij->nlj", foot_w - trunk[:, None, :], rot) - hip_offsets(cfg.robot)[None]
     rpy = quat_to_rpy_array(qpos[:, 3:7])
