@@ -109,7 +109,7 @@ def run_experiment(
             with Progress(
                 TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                 TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
-                console=console, transient=False,
+                console=console, transient=False, refresh_per_second=4,  # each refresh draws the bar: CPU the sweep needs
             ) as progress:  # fmt: skip
                 task = progress.add_task(f"{escape(name)}: runs", total=len(planned), completed=len(done))
                 for summary in results:

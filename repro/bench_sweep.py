@@ -36,19 +36,29 @@ from pathlib import Path
 from rich.console import Console
 import repro.api as api
 
-def tree_cpu():  # CPU-seconds of this process, and of every live process below it (workers, fork server)
-    tick, me, parents, cpu = os.sysconf("SC_CLK_TCK"), os.getpid(), {}, {}
-    for pid in filter(str.isdigit, os.listdir("/proc")):
+PIDS = []  # this process and every process below it, found once (a sweep without recordings keeps its workers)
+def tree_cpu():  # CPU-seconds of this process, and of the processes below it (workers, fork server)
+    tick, me = os.sysconf("SC_CLK_TCK"), os.getpid()
+    if not PIDS:
+        parents = {}
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                parents[int(pid)] = int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                pass
+        below, frontier = {me}, {me}
+        while frontier:
+            frontier = {p for p, pp in parents.items() if pp in frontier} - below
+            below |= frontier
+        PIDS.extend(sorted(below))
+    cpu = {}
+    for pid in PIDS:
         try:
             f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+            cpu[pid] = (int(f[11]) + int(f[12])) / tick
         except OSError:
-            continue
-        parents[int(pid)], cpu[int(pid)] = int(f[1]), (int(f[11]) + int(f[12])) / tick
-    below, frontier = {me}, {me}
-    while frontier:
-        frontier = {p for p, pp in parents.items() if pp in frontier} - below
-        below |= frontier
-    return cpu.get(me, 0.0), sum(cpu.get(p, 0.0) for p in below - {me})
+            cpu[pid] = 0.0
+    return cpu[me], sum(v for p, v in cpu.items() if p != me)
 
 marks, physics = [], []
 inner = api.local_executor
