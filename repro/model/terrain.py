@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from dm_control import mjcf
@@ -150,6 +151,13 @@ def _proto_height_sequence(
     flat_bounds: bool = False,
 ) -> np.ndarray:
     """The PROTO's ``height [...]`` list, in the order the template emits it (R2023b loops)."""
+    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds) * size_z).ravel()
+
+
+@lru_cache(maxsize=64)
+def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_center: bool, flat_bounds: bool) -> np.ndarray:
+    """The PROTO's heights before its last step, the scaling by size.y: the noise of a seed, kept for the
+    runs that differ in the amplitude only (a terrain-height sweep draws each seed's noise once)."""
     perm = webots_permutation(seed)
     dirs = webots_directions()
     i = np.arange(x_dim - 1, -1, -1, dtype=np.float64)  # for (i = xDimension-1; i >= 0; --i)
@@ -165,7 +173,8 @@ def _proto_height_sequence(
         height = height * (1.0 - _gaussian2d(x - 0.5, y - 0.5, 1, 0, 0, 0.2, 0.2))
     if flat_bounds:
         height = height * _gaussian2d(x - 0.5, y - 0.5, 1, 0, 0, 0.2, 0.2)
-    return (height * size_z).ravel()
+    height.setflags(write=False)
+    return height
 
 
 def webots_raw_heights(cfg: UnevenTerrain, seed: int) -> np.ndarray:
@@ -321,51 +330,89 @@ def add_terrain(root: mjcf.RootElement, cfg: TerrainBase, seed: int, friction: f
 def build_plane(root: mjcf.RootElement, cfg: PlaneTerrain, seed: int, friction: float) -> TerrainSurface:
     """One infinite plane ``ground`` at z = 0."""
     _add_ground_plane(root, 0.0, friction)
-    return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
+    return terrain_surface(cfg, seed)
 
 
 def build_flat(root: mjcf.RootElement, cfg: FlatTerrain, seed: int, friction: float) -> TerrainSurface:
     """The uneven ground's hfield and plane with every height 0 (one contact model for flat and uneven)."""
-    return add_heightfield(root, cfg.kind, np.zeros((cfg.y_dim, cfg.x_dim)), cfg.size_x, cfg.size_y, friction)
+    return _add_hfield(root, terrain_surface(cfg, seed), friction)
 
 
 def build_uneven(root: mjcf.RootElement, cfg: UnevenTerrain, seed: int, friction: float) -> TerrainSurface:
-    return add_heightfield(root, cfg.kind, webots_uneven_heights(cfg, seed), cfg.size_x, cfg.size_y, friction)
+    return _add_hfield(root, terrain_surface(cfg, seed), friction)
 
 
 def add_heightfield(root: mjcf.RootElement, kind: str, heights: np.ndarray, size_x: float, size_y: float,
                     friction: float) -> TerrainSurface:  # fmt: skip
-    """An hfield geom ``terrain`` holding absolute heights (rows along y from -size_y/2; size z = hmax - hmin,
-    geom at z = hmin, no post-compile step), plus the plane ``ground`` FALLBACK_DROP below hmin so that a
-    robot leaving the patch lands on ground instead of falling forever (and never touches both).
-    Public for plug-in terrains that are height grids."""
-    ny, nx = heights.shape
-    hmin = float(heights.min())
-    hmax = float(heights.max())
-    span = hmax - hmin
+    """A ground of absolute heights (rows along y from -size_y/2, columns along x from -size_x/2) as the
+    built-in kinds make it: an hfield geom ``terrain`` and the fallback plane ``ground`` FALLBACK_DROP below
+    its lowest point. Public for plug-in terrains that are height grids."""
+    return _add_hfield(root, surface_from_heights(kind, heights, size_x, size_y), friction)
+
+
+def _add_hfield(root: mjcf.RootElement, surface: TerrainSurface, friction: float) -> TerrainSurface:
+    """The hfield geom ``terrain`` holding absolute heights (size z = hmax - hmin, geom at z = hmin, no
+    post-compile step), plus the plane ``ground`` below it so that a robot leaving the patch lands on ground
+    instead of falling forever (and never touches both)."""
+    heights = surface.heights
+    hmin, span = hfield_placement(heights)
     hfield_kwargs: dict = {}
-    if span > 1e-9:
+    if float(heights.max()) - hmin > 1e-9:
         # MuJoCo reads the XML ``elevation`` list top row first (image convention, y = +size
         # first) and flips it into hfield_data, whose row 0 is y = -size; so we pass rows reversed.
         hfield_kwargs["elevation"] = heights[::-1].ravel().tolist()
-    else:
-        # Constant field: MuJoCo would divide by a zero range; zero data at z = hmin is exact.
-        span = 1e-3
+    # else a constant field: MuJoCo would divide by a zero range; zero data at z = hmin is exact.
+    ny, nx = heights.shape
     hfield = root.asset.add(
         "hfield",
         name="terrain_hfield",
         nrow=ny,
         ncol=nx,
-        size=[0.5 * size_x, 0.5 * size_y, span, HFIELD_BASE],
+        size=[0.5 * surface.size_x, 0.5 * surface.size_y, span, HFIELD_BASE],
         **hfield_kwargs,
     )
     mat = root.asset.add("material", name="terrain_mat", rgba=list(GROUND_RGBA), reflectance=0.0)
     root.worldbody.add(
         "geom", name="terrain", type="hfield", hfield=hfield, pos=[0, 0, hmin], material=mat, **_ground_geom_kwargs(friction)
     )
-    _add_ground_plane(root, hmin - FALLBACK_DROP, friction)
+    _add_ground_plane(root, surface.plane_height, friction)
+    return surface
 
+
+def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int) -> TerrainSurface:
+    """A built-in ground's surface description alone (no MJCF): what its builder makes the geoms from."""
+    if isinstance(cfg, PlaneTerrain):
+        return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
+    if isinstance(cfg, FlatTerrain):
+        heights = np.zeros((cfg.y_dim, cfg.x_dim))
+    else:
+        heights = webots_uneven_heights(cfg, seed)
+    return surface_from_heights(cfg.kind, heights, cfg.size_x, cfg.size_y)
+
+
+def surface_from_heights(kind: str, heights: np.ndarray, size_x: float, size_y: float) -> TerrainSurface:
     frozen = np.array(heights, dtype=float)
     frozen.setflags(write=False)
+    hmin = float(frozen.min())
     start = float(_triangulated(frozen, size_x, size_y, np.array(0.0), np.array(0.0)))
     return TerrainSurface(kind, frozen, float(size_x), float(size_y), hmin - FALLBACK_DROP, start)
+
+
+def hfield_placement(heights: np.ndarray) -> tuple[float, float]:
+    """(z of the hfield geom, size[2] of the hfield): absolute heights without a post-compile step."""
+    hmin, hmax = float(heights.min()), float(heights.max())
+    span = hmax - hmin
+    return hmin, (span if span > 1e-9 else 1e-3)
+
+
+def compiled_hfield_data(heights: np.ndarray) -> np.ndarray:
+    """What MuJoCo's compiler makes of the hfield's elevation list: the heights as float32, normalised to
+    [0, 1] in float32 (zeros for a constant field). Rows as `heights` (row 0 at y = -size).
+
+    Written straight into a compiled model (repro.sim.models), so the compile need not be repeated; the
+    tests compare it with a fresh compile, bit for bit."""
+    h = np.asarray(heights).astype(np.float32)
+    lo, hi = h.min(), h.max()
+    if float(heights.max()) - float(heights.min()) <= 1e-9:
+        return np.zeros(h.size, dtype=np.float32)
+    return ((h - lo) / (hi - lo)).ravel()

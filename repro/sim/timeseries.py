@@ -83,7 +83,18 @@ class StepLog:
 
 
 def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
-    """Derive every column of the layout above from the raw log (vectorised, after the episode).
+    """The timeseries table (`timeseries_arrays` as a DataFrame)."""
+    return frame(timeseries_arrays(log, physics, terrain, cfg))
+
+
+def frame(arrays: dict[str, np.ndarray]) -> pd.DataFrame:
+    """Named columns -> DataFrame, in their order (one float64 block and one int8 block)."""
+    return pd.DataFrame(arrays, copy=False)
+
+
+def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarray]:
+    """Derive every column of the layout above from the raw log (vectorised, after the episode): one
+    contiguous array per column, in COLUMNS order (what the parquet writer takes without conversion).
 
     Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics.
     """
@@ -97,13 +108,17 @@ def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
     ids = physics.ids
     m = physics.model.ptr
     d = mujoco.MjData(m)
-    foot_w = np.empty((n, 4, 3))
-    rot = np.empty((n, 3, 3))
+    # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
+    sites = np.empty((n, m.nsite, 3))
+    frames = np.empty((n, 9))
+    state, site_xpos, trunk_xmat, kinematics = d.qpos, d.site_xpos, d.xmat[ids.trunk_body], mujoco.mj_kinematics
     for k in range(n):
-        d.qpos[:] = qpos[k]
-        mujoco.mj_kinematics(m, d)
-        foot_w[k] = d.site_xpos[ids.foot_sites]
-        rot[k] = d.xmat[ids.trunk_body].reshape(3, 3)
+        state[:] = qpos[k]
+        kinematics(m, d)
+        sites[k] = site_xpos
+        frames[k] = trunk_xmat
+    foot_w = sites[:, ids.foot_sites]
+    rot = frames.reshape(n, 3, 3)
     trunk = qpos[:, 0:3]
     foot_h = np.einsum("nli,nij->nlj", foot_w - trunk[:, None, :], rot) - hip_offsets(cfg.robot)[None]
     rpy = quat_to_rpy_array(qpos[:, 3:7])
@@ -130,7 +145,8 @@ def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
          foot_h[:, :, [0, 2]], foot_w],
         axis=2,
     ).reshape(n, -1)  # fmt: skip
-    df = pd.DataFrame(np.column_stack([trunk_block, joints, legs]), columns=COLUMNS)
+    by_column = np.ascontiguousarray(np.column_stack([trunk_block, joints, legs]).T)
+    arrays = dict(zip(COLUMNS, by_column))
     for col in leg_cols("swing") + leg_cols("contact"):
-        df[col] = df[col].astype(np.int8)
-    return df
+        arrays[col] = arrays[col].astype(np.int8)
+    return arrays
