@@ -290,7 +290,9 @@ def verify(
             raise typer.Exit(1)
         return
     try:
-        rep = repair_store(check, jobs=min(jobs or 1, max_jobs()))
+        from repro.api import recorder
+
+        rep = repair_store(check, jobs=min(jobs or 1, max_jobs()), recorder=recorder())
     except KeyboardInterrupt:
         err.print(Text("interrupted: rerun `repro verify --repair` to resume"), highlight=False)
         raise typer.Exit(130)

@@ -83,9 +83,21 @@ def test_an_episode_on_a_reused_model_equals_one_on_a_fresh_build(cfg):
     fresh = run_episode(cfg)  # compiles the structure
     other = cfg.model_copy(update={"seed": cfg.seed + 100})  # same structure, other heights and start
     run_episode(other)
-    models._cache[models.structure_key(cfg)] = models._entry(models.compile_scene(other)[0])  # pristine: other's
+    models._cache[models.structure_key(cfg)] = models._entry(*models.compile_scene(other))  # pristine: other's
     reused = run_episode(cfg)
     assert fresh.status == reused.status and fresh.reason == reused.reason
     for a, b in ((fresh.timeseries, reused.timeseries), (fresh.contacts, reused.contacts)):
         assert list(a.columns) == list(b.columns) and list(a.dtypes) == list(b.dtypes)
         np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())  # NaN where NaN, every other value exact
+
+
+def test_the_structure_key_holds_every_physics_option_and_a_plugin_ground_whole():
+    """Two runs that compile differently never share a compiled model: every physics field (the contact and
+    solver settings of the physics-sensitivity experiment too) is in the key."""
+    base = _cfg("flat")
+    for field, value in (("cone", "elliptic"), ("condim", 6), ("impratio", 10.0), ("solref", (0.04, 1.0)),
+                         ("solimp", (0.8, 0.9, 0.001, 0.5, 2.0)), ("solver", "PGS"), ("iterations", 10),
+                         ("integrator", "RK4"), ("friction", 0.8)):
+        other = base.model_copy(update={"physics": base.physics.model_copy(update={field: value})})
+        assert models.structure_key(other) != models.structure_key(base), field
+    assert models.structure_key(_cfg("uneven", 3)) == models.structure_key(_cfg("uneven", 4))  # heights only

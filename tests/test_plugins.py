@@ -141,8 +141,9 @@ def test_plugin_terrain_builds_walks_and_is_labelled(tmp_path, monkeypatch):
         stance = (ts[f"swing_{leg}"] == 0) & (x > 1.1) & (ts.t_s < (r.fall_time_s or 1e9) - 0.5)
         on_ramp += [zi - cfg.robot.foot.radius - terrain.height_at(xi, yi) for xi, yi, zi in zip(x[stance], y[stance], z[stance])]
     assert len(on_ramp) > 20 and np.median(np.abs(on_ramp)) < 0.01, (len(on_ramp), np.median(on_ramp))
-    groups = _terrain_groups(pd.DataFrame({"terrain_kind": ["flat", "ramp.py:Ramp"], "x": [1, 2]}))
-    assert [g for g, _ in groups] == ["flat", "ramp.py:Ramp"]
+    groups = _terrain_groups(pd.DataFrame({"terrain_kind": ["ramp.py:Ramp", "flat", "ramp.py:Ramp", "uneven"],
+                                           "terrain_label": ["ramp 10 %", "flat", "ramp 2 %", "uneven 0.20 m"]}))
+    assert [g for g, _ in groups] == ["flat", "uneven 0.20 m", "ramp 10 %", "ramp 2 %"]  # two ramps: two groups
 
 
 def test_report_reads_a_plugin_run_without_the_plugin(plugin, tmp_path, monkeypatch):

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import pandas as pd
 
 from repro.metrics.summary import METRICS as REGISTRY
@@ -59,20 +60,24 @@ def fall_count(g: pd.DataFrame) -> str:
 
 
 def _terrain_groups(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """One group per ground: flat first, then every other kind in the registry's order (a plug-in kind
-    after them), split by height where the kind has one; labelled as UnevenTerrain.label does."""
-    out = []
+    """One group per ground, labelled as its config's label() names it (summary column terrain_label; older
+    summaries: kind and height): flat first, then every other kind in the registry's order, a plug-in kind
+    after them. Two grounds of one kind with different parameters are different groups."""
     if "terrain_kind" not in df.columns:
-        return out
-    present = list(dict.fromkeys(df.terrain_kind))
-    for kind in [k for k in terrains.kinds() if k in present] + [k for k in present if k not in terrains.kinds()]:
-        g = df[df.terrain_kind == kind]
-        heights = g.terrain_height.dropna().unique() if "terrain_height" in g.columns else []
-        if len(heights) == 0:
-            out.append((kind, g))
-        for h in sorted(heights):
-            out.append((f"{kind} {h:.2f} m", g[(g.terrain_height - h).abs() < 1e-9]))
-    return out
+        return []
+    if "terrain_label" in df.columns and df.terrain_label.notna().all():
+        labels = df.terrain_label
+    else:
+        height = df.terrain_height if "terrain_height" in df.columns else pd.Series(np.nan, index=df.index)
+        labels = pd.Series([k if pd.isna(h) else f"{k} {h:.2f} m" for k, h in zip(df.terrain_kind, height)], index=df.index)
+    order = {k: i for i, k in enumerate(terrains.kinds())}
+    height = pd.to_numeric(df.terrain_height, errors="coerce") if "terrain_height" in df.columns else None
+    firsts = {}
+    for i, (lab, kind) in enumerate(zip(labels, df.terrain_kind)):
+        h = float(height.iloc[i]) if height is not None and pd.notna(height.iloc[i]) else -1.0
+        firsts.setdefault(lab, (order.get(kind, len(order)), kind, h, lab))
+    keys = sorted(firsts, key=lambda lab: firsts[lab])
+    return [(lab, df[(labels == lab).to_numpy()]) for lab in keys]
 
 
 def comparison_table(data: RunsData) -> tuple[pd.DataFrame, str] | None:

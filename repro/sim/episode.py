@@ -41,6 +41,7 @@ class EpisodeResult:
     loop_time_s: float  # the control loop alone (controller, readout, recording, physics)
     physics_time_s: float  # wall time spent inside mj_step
     backend: str = "python"  # which control step ran (repro.sim.steppers); results are identical
+    backend_reason: str = ""  # why the Python step ran where the C step was not asked against ("" otherwise)
     terrain: TerrainSurface | None = None  # the ground it ran on (the recording draws it, not rebuilt)
     # the two tables' columns, one contiguous array each (the store writes parquet from them directly)
     timeseries_arrays: dict[str, np.ndarray] | None = None
@@ -160,6 +161,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         loop_time_s=loop_time,
         physics_time_s=physics_time,
         backend=step.backend,
+        backend_reason=step.reason,
         terrain=terrain,
         timeseries_arrays=ts_arrays,
         contacts_arrays=contact_columns,

@@ -36,7 +36,7 @@ def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any])
         "experiment": experiment,
         "controller": cfg.controller.name,
         "gait": cfg.gait.name,
-        "terrain": cfg.terrain.model_dump(mode="json") | {"resolved_seed": cfg.terrain_seed},
+        "terrain": cfg.terrain.model_dump(mode="json") | {"resolved_seed": cfg.terrain_seed, "label": cfg.terrain.label()},
         "seed": cfg.seed,
         "duration_s": cfg.duration,
         "sim_time_s": sim_time,
@@ -77,10 +77,11 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
                 recorder: Recorder | None = None) -> dict:  # fmt: skip
     """Simulate one run and write its folder (with a recording if a `recorder` is given). Never raises for
     a bad episode: errors are recorded."""
-    cfg = RunConfig.model_validate(cfg_json)
     store = RunStore(Path(root))
     started = now()
+    cfg = RunConfig.model_validate(cfg_json, context={"stored": True})  # as planned, for the run id
     try:
+        cfg = RunConfig.model_validate(cfg_json)  # in this worker: its plug-ins must import here (e.g. on Ray)
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path
@@ -89,7 +90,7 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         if recorder:
             writers[RECORDING_FILE] = functools.partial(recorder, result, summary)
         # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
-        prov = provenance(started) | {"control_backend": result.backend}
+        prov = provenance(started) | {"control_backend": result.backend, "control_backend_reason": result.backend_reason}
         timeseries = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
         store.write_run(experiment, cfg, timeseries, summary, prov, writers)
         return summary

@@ -15,7 +15,7 @@ import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import pandas as pd
 
@@ -172,7 +172,7 @@ def _records(store: RunStore, experiment: str, rid: str) -> bool:
     return RECORDING_FILE in files or (folder / RECORDING_FILE).exists()
 
 
-def repair_store(check: StoreCheck, jobs: int = 1) -> Repair:
+def repair_store(check: StoreCheck, jobs: int = 1, recorder: Callable[..., Any] | None = None) -> Repair:
     """Redo the damaged runs that can be redone, rebuild the damaged or affected tables, remove stale
     temporaries. Runs are redone with the current code into the same run id (the config is unchanged)."""
     from repro.store.execute import local_executor, write_experiment_summary
@@ -195,9 +195,11 @@ def repair_store(check: StoreCheck, jobs: int = 1) -> Repair:
             continue
         by_record[_records(store, exp, rid)].append(planned)
     for record, runs in by_record.items():
-        if record:  # the store does not import the recording: its writer is passed in
-            from repro.record.recording import write_recording
-        for summary in local_executor(jobs, runs, store, write_recording if record else None) if runs else ():
+        if record and recorder is None:  # the store does not import the recording: the caller passes its writer
+            rep.failed += [f"{r.experiment}: a run with a recording, and no recording writer was given"
+                           for r in runs]
+            continue
+        for summary in local_executor(jobs, runs, store, recorder if record else None) if runs else ():
             name = f"{summary['experiment']}/{summary['run_id']}"
             if summary.get("status") == "error":
                 rep.failed.append(f"{name}: the rerun failed: {summary.get('error')}")
