@@ -13,7 +13,7 @@ import pandas as pd
 from repro.config.experiment import one_at_a_time_values
 from repro.report import figures as F
 from repro.report.claims import (
-    PHYSICS_EXPERIMENT, REFERENCE, ClaimResult, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
+    PHYSICS_EXPERIMENT, REFERENCE, ClaimResult, check_row, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
 )  # fmt: skip
 from repro.report.data import CONTROLLERS, RunsData
 from repro.report.sensitivity.common import Section, alive_runs, errorbar, estimate_of, falls_of, fall_rate, base_value, experiment_config
@@ -51,9 +51,9 @@ def physics_sensitivity(data: RunsData) -> Section:
     names = [name for name, _ in cases]
     ids = [r.id for r in by_case[0][1]]
     verdict: dict[tuple[str, str], ClaimResult] = {(name, r.id): r for name, results in by_case for r in results}
-    rows = [{"claim": cid, "setting": name, "verdict": verdict[name, cid].verdict,
-             "robustness": robust.get(cid, "no data"), "runs": len(runs)}
-            for name, runs in cases for cid in ids]  # fmt: skip
+    rows = [{"setting": name, "claim": cid, "claim_verdict": verdict[name, cid].verdict,
+             "robustness": robust.get(cid, "no data"), "runs": len(runs), "check": i + 1, **check_row(ch)}
+            for name, runs in cases for cid in ids for i, ch in enumerate(verdict[name, cid].checks)]  # fmt: skip
     # One row per setting (the reference first), one column per claim; the last row: robust or not.
     body = [[name, str(len(runs))] + [SHORT_VERDICT.get(verdict[name, c].verdict, verdict[name, c].verdict) for c in ids]
             for name, runs in cases]  # fmt: skip
@@ -75,8 +75,9 @@ def physics_sensitivity(data: RunsData) -> Section:
                    f"one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and foot "
                    f"geometry ({', '.join(kept) or 'none'}); setting-dependent: " + ("; ".join(detail) or "none")
                    + f". Reference: {n_ref} runs (the three controllers, flat and uneven, "
-                   f"{cases[0][1].seed.nunique()} seeds, nominal randomized conditions).")
-    sec.notes.append("S supported, R refuted, I inconclusive, – no data; per-cell effects and intervals in the CSV")
+                   f"{cases[0][1].seed.nunique()} seeds, nominal randomized conditions; with fewer seeds than the "
+                   "controller comparison, a verdict at the reference can differ from the claims table's).")
+    sec.notes.append("S supported, R refuted, I inconclusive, – no data; each check's effect, interval and n per setting in the CSV")
     return sec
 
 
