@@ -61,8 +61,9 @@ def test_the_copy_is_private_and_the_cache_is_bounded():
     m1.body_mass[:] *= 2.0  # what the drawn conditions do to a run's model
     m2, _ = models.scene_model(cfg)
     assert not np.array_equal(m1.body_mass, m2.body_mass)
-    for dt in (0.0025, 0.00125, 0.001, 0.000625, 0.0005, 0.00025, 0.0002, 0.000125, 0.0001, 0.00005):
-        models.scene_model(cfg.model_copy(update={"physics": cfg.physics.model_copy(update={"timestep": dt})}))
+    for k in range(models.CACHE_SIZE + 2):  # more structures than the cache keeps (PGS iterations: no compile cost)
+        physics = cfg.physics.model_copy(update={"solver": "PGS", "iterations": 1 + k})
+        models.scene_model(cfg.model_copy(update={"physics": physics}))
     assert len(models._cache) == models.CACHE_SIZE
 
 

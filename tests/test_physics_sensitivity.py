@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from repro.report.claims import REFERENCE, one_at_a_time_cases, robustness
+from repro.report.claims import REFERENCE, case_completeness, one_at_a_time_cases, robustness
 
 
 def _runs() -> pd.DataFrame:
@@ -34,9 +34,18 @@ def test_cases_are_the_reference_then_each_value():
     assert [len(g) for _, g in one_at_a_time_cases(df, varied, base)] == [3, 3, 3]
 
 
-def test_robust_means_one_verdict_wherever_there_is_data():
+def test_robust_means_one_decided_verdict_in_every_case():
     r = lambda cid, v: SimpleNamespace(id=cid, verdict=v)  # noqa: E731
-    by_case = [("reference", [r("a", "supported"), r("b", "refuted"), r("c", "inconclusive")]),
-               ("x", [r("a", "supported"), r("b", "inconclusive"), r("c", "no data")]),
-               ("y", [r("a", "supported"), r("b", "refuted"), r("c", "inconclusive")])]
-    assert robustness(by_case) == {"a": "robust", "b": "setting-dependent", "c": "robust"}
+    by_case = [("reference", [r("a", "supported"), r("b", "refuted"), r("c", "inconclusive"), r("d", "inconclusive")]),
+               ("x", [r("a", "supported"), r("b", "inconclusive"), r("c", "no data"), r("d", "inconclusive")]),
+               ("y", [r("a", "supported"), r("b", "refuted"), r("c", "inconclusive"), r("d", "inconclusive")])]
+    assert robustness(by_case) == {"a": "robust", "b": "setting-dependent", "c": "incomplete", "d": "untestable"}
+    # a case that lacks some of the reference's runs makes every claim incomplete
+    assert set(robustness(by_case, {"reference": True, "x": False, "y": True}).values()) == {"incomplete"}
+
+
+def test_a_case_is_complete_when_it_holds_every_run_of_the_reference():
+    ref = pd.DataFrame({"controller": ["p", "p", "t"], "terrain_kind": ["flat"] * 3, "seed": [0, 1, 0]})
+    short = ref.iloc[:2]  # (t, flat, 0) diverged or is missing there
+    cases = [("reference", ref), ("same", ref.copy()), ("short", short), ("empty", ref.iloc[0:0])]
+    assert case_completeness(cases) == {"reference": True, "same": True, "short": False, "empty": False}

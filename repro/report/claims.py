@@ -602,11 +602,38 @@ def evaluate_by_case(
     return out
 
 
-def robustness(by_case: list[tuple[str, list[ClaimResult]]]) -> dict[str, str]:
-    """Per claim: 'robust' if its verdict is the same in every case that has data, else 'setting-dependent'."""
-    seen: dict[str, set[str]] = {}
+ROBUST, SETTING_DEPENDENT, UNTESTABLE, INCOMPLETE = "robust", "setting-dependent", "untestable", "incomplete"
+
+
+def robustness(by_case: list[tuple[str, list[ClaimResult]]], complete: dict[str, bool] | None = None) -> dict[str, str]:
+    """Per claim, over the cases (the reference first):
+    - incomplete: some case has no data for it, or lacks some of the reference's runs (`complete`);
+    - untestable: no case decides it (inconclusive everywhere): nothing to be robust about;
+    - robust: the same decided verdict (supported or refuted) in every case;
+    - setting-dependent: otherwise (the verdict differs between cases)."""
+    verdicts: dict[str, list[str]] = {}
     for _, results in by_case:
         for r in results:
-            if r.verdict != NO_DATA_VERDICT:
-                seen.setdefault(r.id, set()).add(r.verdict)
-    return {cid: ("robust" if len(v) == 1 else "setting-dependent") for cid, v in seen.items()}
+            verdicts.setdefault(r.id, []).append(r.verdict)
+    missing = complete is not None and not all(complete.values())
+    out = {}
+    for cid, vs in verdicts.items():
+        if missing or NO_DATA_VERDICT in vs or len(vs) < len(by_case):
+            out[cid] = INCOMPLETE
+        elif set(vs) == {INCONCLUSIVE}:
+            out[cid] = UNTESTABLE
+        elif len(set(vs)) == 1:
+            out[cid] = ROBUST
+        else:
+            out[cid] = SETTING_DEPENDENT
+    return out
+
+
+def case_completeness(cases: list[tuple[str, pd.DataFrame]], keys: tuple[str, ...] = ("controller", "terrain_kind", "seed")
+                      ) -> dict[str, bool]:  # fmt: skip
+    """Per case: does it hold every (controller, terrain, seed) the reference holds (usable runs only)?"""
+    def runs(df: pd.DataFrame) -> set[tuple]:
+        return set(map(tuple, df[list(keys)].astype(str).to_numpy())) if len(df) else set()
+
+    ref = runs(cases[0][1]) if cases else set()
+    return {name: bool(ref) and runs(df) >= ref for name, df in cases}

@@ -25,8 +25,8 @@ import numpy as np
 from repro.config.schema import RunConfig
 from repro.model.terrain import TerrainSurface, compiled_hfield_data, hfield_placement, terrain_surface
 
-# Structures a worker keeps (each a few hundred kB): a sweep has one to a handful.
-CACHE_SIZE = 8
+# Structures a worker keeps (each a few hundred kB): physics-sensitivity cycles through 18 per grid point.
+CACHE_SIZE = 32
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,7 @@ def _write_heights(model: mujoco.MjModel, entry: _Compiled, terrain: TerrainSurf
     model.geom_aabb[g] = [(b + a) / 2 for a, b in zip(lo, hi)] + [(b - a) / 2 for a, b in zip(lo, hi)]
     model.geom_rbound[g] = math.sqrt(size[0] * size[0] + size[1] * size[1] + max(size[2] * size[2], size[3] * size[3]))
     model.geom_sameframe[g] = _SAMEFRAME_BODY if hmin == 0.0 else _SAMEFRAME_BODYROT
+    model.geom_sameframe[entry.ground_geom] = _SAMEFRAME_BODY if terrain.plane_height == 0.0 else _SAMEFRAME_BODYROT
     _world_bvh(model)
     _box_statistics(model)
 

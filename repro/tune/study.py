@@ -7,7 +7,8 @@ a trial left RUNNING by a dead process is marked FAIL and its parameters are ask
 runs are reused from the store), and the study goes on until it has `trials` completed trials.
 
 The sampler is reseeded per trial with (sampler_seed, trial number), so a trial's suggestion depends on
-the seed and the completed history only: the same spec and seed give the same sequence, resumed or not.
+the seed and the history only: the same spec and seed give the same sequence when a study is stopped and
+resumed between completed trials (a trial killed mid-run is asked again, and later suggestions then differ).
 """
 
 from __future__ import annotations

@@ -13,10 +13,13 @@ import pandas as pd
 from repro.config.experiment import one_at_a_time_values
 from repro.report import figures as F
 from repro.report.claims import (
-    PHYSICS_EXPERIMENT, REFERENCE, ClaimResult, check_row, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
+    INCOMPLETE, PHYSICS_EXPERIMENT, REFERENCE, ROBUST, SETTING_DEPENDENT, UNTESTABLE, ClaimResult, case_completeness,
+    check_row, evaluate_by_case, load_claims, one_at_a_time_cases, robustness,
 )  # fmt: skip
 from repro.report.data import CONTROLLERS, RunsData
-from repro.report.sensitivity.common import Section, alive_runs, errorbar, estimate_of, falls_of, fall_rate, base_value, experiment_config
+from repro.report.sensitivity.common import (
+    Section, alive_runs, base_value, errorbar, estimate_of, experiment_config, fall_rate, falls_of, terrains,
+)  # fmt: skip
 from repro.report.sensitivity.tuning import CLAIMS_FILE
 from repro.report.tables import md_table
 
@@ -47,34 +50,41 @@ def physics_sensitivity(data: RunsData) -> Section:
     if not cases or len(cases[0][1]) == 0:
         return sec
     by_case = evaluate_by_case(load_claims(CLAIMS_FILE), cases, data.summaries)
-    robust = robustness(by_case)
+    complete = case_completeness(cases)
+    robust = robustness(by_case, complete)
     names = [name for name, _ in cases]
     ids = [r.id for r in by_case[0][1]]
     verdict: dict[tuple[str, str], ClaimResult] = {(name, r.id): r for name, results in by_case for r in results}
     rows = [{"setting": name, "claim": cid, "claim_verdict": verdict[name, cid].verdict,
-             "robustness": robust.get(cid, "no data"), "runs": len(runs), "check": i + 1, **check_row(ch)}
+             "robustness": robust.get(cid, INCOMPLETE), "runs": len(runs), "complete": complete[name],
+             "check": i + 1, **check_row(ch)}
             for name, runs in cases for cid in ids for i, ch in enumerate(verdict[name, cid].checks)]  # fmt: skip
     # One row per setting (the reference first), one column per claim; the last row: robust or not.
-    body = [[name, str(len(runs))] + [SHORT_VERDICT.get(verdict[name, c].verdict, verdict[name, c].verdict) for c in ids]
+    body = [[name, str(len(runs)) + ("" if complete[name] else " (incomplete)")]
+            + [SHORT_VERDICT.get(verdict[name, c].verdict, verdict[name, c].verdict) for c in ids]
             for name, runs in cases]  # fmt: skip
-    body.append(["**across settings**", ""] + [f"**{robust.get(c, 'no data')}**" for c in ids])
+    body.append(["**across settings**", ""] + [f"**{robust.get(c, INCOMPLETE)}**" for c in ids])
     n_ref = len(cases[0][1])
     md = md_table(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
     sec.table = (pd.DataFrame(rows), md)
     sec.figure = _figure(cases)
-    kept = [c for c in ids if robust.get(c) == "robust"]
-    moved = [c for c in ids if robust.get(c) == "setting-dependent"]
+    by = {k: [c for c in ids if robust.get(c) == k] for k in (ROBUST, SETTING_DEPENDENT, UNTESTABLE, INCOMPLETE)}
     ref_v = {r.id: r.verdict for r in by_case[0][1]}
     detail = []
-    for cid in moved:
+    for cid in by[SETTING_DEPENDENT]:
         others = sorted({(verdict[n, cid].verdict) for n in names[1:]} - {ref_v[cid]})
         where = [n for n in names[1:] if verdict[n, cid].verdict != ref_v[cid]]
         detail.append(f"{cid} ({ref_v[cid]} at the reference; {'/'.join(others)} at {', '.join(where)})")
-    sec.numbers = {"claims": float(len(ids)), "robust": float(len(kept)), "settings": float(len(names) - 1)}
-    sec.finding = (f"Of {len(ids)} headline claims, {len(kept)} keep their verdict under all {len(names) - 1} "
-                   f"one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and foot "
-                   f"geometry ({', '.join(kept) or 'none'}); setting-dependent: " + ("; ".join(detail) or "none")
-                   + f". Reference: {n_ref} runs (the three controllers, flat and uneven, "
+    n_set, ctrls = len(names) - 1, sorted(set(cases[0][1].controller))
+    grounds = sorted({lab for lab in cases[0][1].get("terrain_label", cases[0][1].terrain_kind)})
+    sec.numbers = {"claims": float(len(ids)), "robust": float(len(by[ROBUST])), "settings": float(n_set),
+                   "untestable": float(len(by[UNTESTABLE])), "incomplete": float(len(by[INCOMPLETE]))}
+    sec.finding = (f"Of {len(ids)} headline claims, {len(by[ROBUST])} {'keeps' if len(by[ROBUST]) == 1 else 'keep'} a decided verdict at the reference and under "
+                   f"all {n_set} one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and "
+                   f"foot geometry ({', '.join(by[ROBUST]) or 'none'}); untestable (inconclusive at every setting): "
+                   f"{', '.join(by[UNTESTABLE]) or 'none'}; incomplete (a setting without all the reference's runs): "
+                   f"{', '.join(by[INCOMPLETE]) or 'none'}; setting-dependent: " + ("; ".join(detail) or "none")
+                   + f". Reference: {n_ref} runs ({len(ctrls)} controllers, {', '.join(grounds)}, "
                    f"{cases[0][1].seed.nunique()} seeds, nominal randomized conditions; with fewer seeds than the "
                    "controller comparison, a verdict at the reference can differ from the claims table's).")
     sec.notes.append("S supported, R refuted, I inconclusive, – no data; each check's effect, interval and n per setting in the CSV")
@@ -85,6 +95,7 @@ def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
     ctrls = [c for c in CONTROLLERS if any((g.controller == c).any() for _, g in cases)]
     kinds = [k for k in ("flat", "uneven") if any((g.terrain_kind == k).any() for _, g in cases)]
     x = np.arange(len(cases))
+    labels = dict(terrains(cases[0][1]))
     with plt.rc_context(F.STYLE):
         fig, axes = plt.subplots(len(METRICS), len(kinds), figsize=(3.9 * len(kinds), 2.0 * len(METRICS) + 0.9),
                                  sharex=True, layout="constrained", squeeze=False)
@@ -102,7 +113,7 @@ def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
                 ax.axvspan(-0.5, 0.5, color="0.9", zorder=0)
                 ax.set_ylabel(ylabel)
                 if row == 0:
-                    ax.set_title(f"({'ab'[col]}) {kind}" + (" 0.20 m" if kind == "uneven" else ""))
+                    ax.set_title(f"({'ab'[col]}) {labels.get(kind, kind)}")
             axes[-1, col].set_xticks(x, [name for name, _ in cases], rotation=70, ha="right", fontsize=7)
         fig.legend(loc="outside upper center", ncol=len(ctrls), frameon=False)
     caption = ("Headline metrics per MuJoCo setting (shaded: the reference at the defaults; each other column changes "
