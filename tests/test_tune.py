@@ -311,3 +311,23 @@ def test_committed_overlay_is_the_best_trial_and_reaches_the_evaluation(controll
         assert get_path(data, path) == best[f"param:{path}"], path
     imp = pd.read_csv(gains / f"tuned-{controller}.importance.csv")
     assert set(imp.param) == set(spec.space) and abs(imp.importance.sum() - 1.0) < 1e-6
+
+
+def test_an_overlay_applies_to_its_own_controller_only(tmp_path):
+    """A tuned overlay names its controller: over another controller's base, or in an experiment that varies the
+    controller (every point would get these gains), it is one error line naming the overlay."""
+    from repro.config.experiment import load_experiment
+    from repro.config.files import ConfigError
+
+    cases = {
+        "other-base": "name: other-base\noverlays: [tuned-proposed]\nbase: {controller: {name: trajectory}}\n",
+        "swept": "name: swept\noverlays: [tuned-proposed]\nsweep: {controller.name: [proposed, trajectory]}\n",
+    }
+    for name, text in cases.items():
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        with pytest.raises(ConfigError, match="'tuned-proposed' is for controller proposed"):
+            load_experiment(str(path))
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("name: ok\noverlays: [tuned-proposed]\nsweep: {seed: [0, 1]}\n")
+    assert load_experiment(str(ok)).base.controller.name == "proposed"  # the overlay names it

@@ -4,6 +4,7 @@
 # Study database: runs/.tune/proposed.db; trials: tuned-proposed.trials.csv; importances: tuned-proposed.importance.csv.
 # Applied over an experiment's base by `overlays: [tuned-proposed]`. Written by the tool: do not edit.
 controller:
+  name: proposed
   swing_pd:
     kd: 12.589180860442088
     kp: 204.96856258360881

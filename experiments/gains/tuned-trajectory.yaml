@@ -4,6 +4,7 @@
 # Study database: runs/.tune/trajectory.db; trials: tuned-trajectory.trials.csv; importances: tuned-trajectory.importance.csv.
 # Applied over an experiment's base by `overlays: [tuned-trajectory]`. Written by the tool: do not edit.
 controller:
+  name: trajectory
   stance_pd:
     kd: 19.654068957788233
     kp: 381.9806433533425

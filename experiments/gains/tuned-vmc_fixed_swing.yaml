@@ -7,6 +7,7 @@ controller:
   fixed_swing_foot:
   - -0.03309396955456624
   - 0.05768872508837573
+  name: vmc_fixed_swing
   swing_pd:
     kd: 18.267551208547804
     kp: 347.95063073190727

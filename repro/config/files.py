@@ -216,6 +216,22 @@ def _deep_merge(into: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return into
 
 
+def _check_controller(over: dict[str, Any], base: dict[str, Any], data: dict[str, Any], name: str, where: str) -> None:
+    """An overlay written for one controller (its `controller.name`) applies to that controller only: not over
+    a base of another controller, and not to an experiment that varies the controller (every point would
+    get these gains)."""
+    target = (over.get("controller") or {}).get("name") if isinstance(over.get("controller"), dict) else None
+    if target is None:
+        return
+    have = (base.get("controller") or {}).get("name") if isinstance(base.get("controller"), dict) else None
+    if have is not None and have != target:
+        raise ConfigError(f"{where}: overlays: '{name}' is for controller {target}, the base runs {have}")
+    for form in ("sweep", "zip", "one_at_a_time"):
+        if isinstance(data.get(form), dict) and "controller.name" in data[form]:
+            raise ConfigError(f"{where}: overlays: '{name}' is for controller {target} only, and {form} varies "
+                              "controller.name (one experiment per controller, as tuned-comparison does)")
+
+
 def apply_overlays(data: dict[str, Any], source: str, lines: dict[tuple, int]) -> tuple[dict[str, Any], list[tuple]]:
     """An experiment's `overlays: [name, ...]` (files in experiments/gains/) deep-merged over its `base`, in
     order (an overlay wins over the base); the key is removed. Returns the data and the (path, file_key) read."""
@@ -237,6 +253,7 @@ def apply_overlays(data: dict[str, Any], source: str, lines: dict[tuple, int]) -
         over = read_yaml(path)
         if not isinstance(over, dict):
             raise ConfigError(f"{path}: an overlay must be a mapping of RunConfig fields")
+        _check_controller(over, base, data, name, where)
         base = _deep_merge(base, over)
         files.append((path.resolve(), file_key(path)))
     data["base"] = base

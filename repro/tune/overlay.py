@@ -67,7 +67,9 @@ def write_results(spec: TuneSpec, study: optuna.Study, study_dir: Path, gains_di
         "# Applied over an experiment's base by `overlays: [" + name + "]`. Written by the tool: do not edit.",
     ]
     overlay = gains_dir / f"{name}.yaml"
-    body = yaml.safe_dump(overlay_data(best.params), sort_keys=True, default_flow_style=False)
+    data = overlay_data(best.params)
+    data.setdefault("controller", {})["name"] = spec.controller  # the overlay is for this controller only
+    body = yaml.safe_dump(data, sort_keys=True, default_flow_style=False)
     overlay.write_text("\n".join(header) + "\n" + body, encoding="utf-8")
     trials = gains_dir / f"{name}.trials.csv"
     df.to_csv(trials, index=False)
