@@ -294,3 +294,18 @@ def test_run_folder_is_complete_only_when_every_writer_succeeded(tmp_path):
                              {"extra.bin": lambda p: p.write_bytes(b"x" * 10)})  # fmt: skip
     assert store.is_complete("mini", summary["run_id"]) and (folder / "extra.bin").read_bytes() == b"x" * 10
     pd.testing.assert_frame_equal(pd.read_parquet(folder / "timeseries.parquet"), result.timeseries)
+
+
+def test_the_json_schema_accepts_what_the_loader_accepts():
+    """`repro schema` (for editors): inline built-in terrains, terrain names and plug-in kinds validate with the
+    jsonschema reader; an unknown built-in field does not."""
+    import jsonschema
+
+    from repro.config.schema import ExperimentConfig
+
+    schema = ExperimentConfig.model_json_schema()
+    for base in ({"terrain": {"kind": "uneven", "height": 0.2}}, {"terrain": "uneven"}, {"terrain": {"kind": "flat"}},
+                 {"terrain": {"kind": "ramp.py:Ramp", "slope": 0.1}}, {"controller": {"name": "proposed"}}):
+        jsonschema.validate({"name": "x", "base": base}, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"name": "x", "base": {"terrain": {"kind": "uneven", "heigth": 0.2}}}, schema)

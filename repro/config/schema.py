@@ -10,8 +10,12 @@ import types
 import typing
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    BaseModel, ConfigDict, Field, SerializeAsAny, ValidationInfo, WithJsonSchema, field_validator, model_validator,
+)  # fmt: skip
 from pydantic_core import PydanticCustomError
+
+from repro.registry.controllers import builtin_names as builtin_controllers
 
 def _scalar_kinds(annotation: Any) -> set[str]:
     """'number' / 'bool' / 'other' for each alternative of a field's type (tuples: their elements)."""
@@ -227,8 +231,9 @@ class JointPD(Strict):
 
 class ControllerConfig(Strict):
     name: str = Field(
-        "proposed", description="a registered controller (repro.registry.controllers: proposed, trajectory, "
-        "vmc_fixed_swing), an entry point of the group repro.controllers, or a plug-in 'module:Class' / 'file.py:Class'",
+        "proposed", description="a registered controller (repro.registry.controllers), an entry point of the group "
+        "repro.controllers, or a plug-in 'module:Class' / 'file.py:Class'",
+        json_schema_extra={"examples": builtin_controllers()},
     )
     params: dict[str, Any] = Field(
         default_factory=dict, description="the controller's own parameters, validated by its Params model"
@@ -324,8 +329,17 @@ class UnevenTerrain(TerrainBase):
         return f"uneven {self.height:.2f} m"
 
 
+def _terrain_json_schema() -> dict[str, Any]:
+    """`repro schema`: the built-in grounds' own schemas, a plug-in's (any fields, a 'module:Class' kind) and a
+    name from terrains/ (validation itself goes through the registry, repro.registry.terrains)."""
+    plugin = {"type": "object", "required": ["kind"], "properties": {"kind": {"type": "string", "pattern": ":"}},
+              "description": "a plug-in terrain ('file.py:Class' / 'module:Class'), validated by its own model"}
+    named = {"type": "string", "description": "a terrain file of terrains/ (e.g. uneven)"}
+    return {"anyOf": [m.model_json_schema() for m in (FlatTerrain, PlaneTerrain, UnevenTerrain)] + [plugin, named]}
+
+
 # Any registered ground (its own model validates it, chosen by `kind`); dumped with all its fields.
-TerrainConfig = SerializeAsAny[TerrainBase]
+TerrainConfig = Annotated[SerializeAsAny[TerrainBase], WithJsonSchema(_terrain_json_schema())]
 
 
 class InitConfig(Strict):
