@@ -67,6 +67,7 @@ EXPECTED = {
     "number_for_bool.yaml": ":3: base.swing.liftoff_blend: Input should be true or false, not the number 1",
     "quoted_number.yaml": ":3: base.duration: Input should be a number, not the string '20'",
     # issue 19: the zip and one-at-a-time sweep forms
+    "training_seed.yaml": ":3: seed: 10000 is a training seed of `repro tune` (seeds from 1000 up)",
     "zip_unequal_lengths.yaml": ":2: zip: every zip axis needs the same number of values, got terrain.size_x 2, "
                                 "terrain.size_y 1",
     "zip_repeated_row.yaml": ":2: zip: row 3 (seed=0, swing.mu=0.05) repeats row 1",

@@ -276,6 +276,10 @@ def expand(
             text = format_validation_error(exc, source)
             raise ConfigError("\n".join(f"{where(point)}: sweep point ({_show(point)}): {m.split(': ', 1)[1]}"
                                         for m in text.splitlines())) from None
+        for field, seed in (("seed", cfg.seed), ("terrain.seed", cfg.terrain_seed)):
+            if seed >= MAX_SEEDS:  # evaluated seeds stay disjoint from the training seeds of `repro tune`
+                raise ConfigError(f"{where(point)}: {field}: {seed} is a training seed of `repro tune` (seeds from "
+                                  f"{MAX_SEEDS} up); an experiment evaluates seeds 0-{MAX_SEEDS - 1}")
         resolved = cfg.model_dump(mode="json")
         key = json.dumps(resolved, sort_keys=True)
         if key in seen:

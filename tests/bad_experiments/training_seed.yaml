@@ -1,0 +1,3 @@
+name: training-seed
+sweep:
+  seed: [0, 10000]
