@@ -79,7 +79,7 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     a bad episode: errors are recorded."""
     store = RunStore(Path(root))
     started = now()
-    cfg = RunConfig.model_validate(cfg_json, context={"stored": True})  # as planned, for the run id
+    cfg = None
     try:
         cfg = RunConfig.model_validate(cfg_json)  # in this worker: its plug-ins must import here (e.g. on Ray)
         result = run_episode(cfg)
@@ -95,6 +95,8 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         store.write_run(experiment, cfg, timeseries, summary, prov, writers)
         return summary
     except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
+        if cfg is None:  # the config did not validate here (a plug-in that does not import): as planned
+            cfg = RunConfig.model_validate(cfg_json, context={"stored": True})
         return {
             "run_id": run_id(cfg),
             "experiment": experiment,
