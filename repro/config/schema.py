@@ -136,7 +136,14 @@ class RobotConfig(Strict):
         return self
 
 
+# Settings of MuJoCo's integrator, contacts and solver, which another engine does not have.
+MUJOCO_ONLY = ("integrator", "cone", "condim", "impratio", "solref", "solimp", "solver", "iterations")
+
+
 class PhysicsConfig(Strict):
+    engine: Literal["mujoco", "bullet"] = Field(
+        "mujoco", description="physics engine: MuJoCo (the reference) or PyBullet (`pip install -e '.[bullet]'`; A-bullet)"
+    )
     timestep: PosFloat = Field(0.0025, description="physics timestep [s]; see A-physics and `repro bench`")
     control_hz: PosFloat = Field(200.0, description="control frequency, Sec. 5 [Hz]")
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] = "implicitfast"
@@ -165,6 +172,14 @@ class PhysicsConfig(Strict):
         if self.solref[0] < 2 * self.timestep:
             raise ValueError(f"solref time constant {self.solref[0]} s is below 2 x timestep ({2 * self.timestep:g} s): "
                              "MuJoCo would clamp it to that")
+        return self
+
+    @model_validator(mode="after")
+    def _engine_settings(self) -> "PhysicsConfig":
+        if self.engine != "mujoco":  # Bullet has its own solver and contacts (repro.sim.bullet.BULLET_SETTINGS)
+            for name in MUJOCO_ONLY:
+                if getattr(self, name) != PhysicsConfig.model_fields[name].default:
+                    raise ValueError(f"{name} is a MuJoCo setting; engine '{self.engine}' does not use it (A-bullet)")
         return self
 
     @field_validator("solimp")

@@ -25,6 +25,7 @@ from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
+from repro.sim.engines import make_engine
 from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import StepLog, frame, timeseries_arrays
@@ -42,6 +43,7 @@ class EpisodeResult:
     physics_time_s: float  # wall time spent inside mj_step
     backend: str = "python"  # which control step ran (repro.sim.steppers); results are identical
     backend_reason: str = ""  # why the Python step ran where the C step was not asked against ("" otherwise)
+    engine: dict | None = None  # the physics engine and its settings (repro.sim.engines), for provenance.json
     terrain: TerrainSurface | None = None  # the ground it ran on (the recording draws it, not rebuilt)
     # the two tables' columns, one contiguous array each (the store writes parquet from them directly)
     timeseries_arrays: dict[str, np.ndarray] | None = None
@@ -103,10 +105,12 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     pushes, trunk_force = push_forces(cfg, n_steps), d.xfrc_applied[physics.ids.trunk_body, 0:3]
     step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, backend)
     diverged = step.diverged
+    engine = make_engine(cfg.physics.engine, m, d, terrain, physics.ids.contact_sensors)
+    engine.start()
 
     status, reason, fall_time = "ok", "", None
     physics_time = 0.0
-    perf_counter, mj_step = time.perf_counter, mujoco.mj_step
+    perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
     loop0 = perf_counter()
     for k in range(n_steps):
         if late:
@@ -127,7 +131,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         for s in range(substeps):
             if s == switch:
                 ctrl[:] = command
-            mj_step(m, d)
+            physics_step(m, d)
             if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
                 inner_rows[k, s] = sensordata
         physics_time += perf_counter() - t0
@@ -141,6 +145,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         if on_step is not None and k % 200 == 0:
             on_step(k * dt_ctrl)
     loop_time = perf_counter() - loop0
+    engine_settings = engine.settings()
+    engine.close()
     clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 
@@ -162,6 +168,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
         physics_time_s=physics_time,
         backend=step.backend,
         backend_reason=step.reason,
+        engine=engine_settings,
         terrain=terrain,
         timeseries_arrays=ts_arrays,
         contacts_arrays=contact_columns,

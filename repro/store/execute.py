@@ -90,7 +90,8 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         if recorder:
             writers[RECORDING_FILE] = functools.partial(recorder, result, summary)
         # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
-        prov = provenance(started) | {"control_backend": result.backend, "control_backend_reason": result.backend_reason}
+        prov = provenance(started) | {"control_backend": result.backend, "control_backend_reason": result.backend_reason,
+                                      "engine": result.engine}
         timeseries = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
         store.write_run(experiment, cfg, timeseries, summary, prov, writers)
         return summary

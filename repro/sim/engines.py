@@ -1,0 +1,68 @@
+"""The engine seam: what the episode loop needs from a physics engine, and the engines by name.
+
+The controllers, the fall test, the timeseries and the metrics read the run's MjData (qpos, qvel,
+sensordata in the model's layout) and write its ctrl and xfrc_applied. An engine takes over the initial
+state from MjData (`start`), advances one physics step from it and writes the state it reached back
+(`step(m, d)`, the signature of mujoco.mj_step, which is the MuJoCo engine's step itself: runs through the
+seam are bit-identical to runs without one), and says what it was (`settings`, into provenance.json).
+
+- `mujoco`: the reference.
+- `bullet`: PyBullet (repro.sim.bullet; `pip install -e '.[bullet]'`).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any, Callable, Protocol
+
+import mujoco
+import numpy as np
+
+from repro.model.terrain import TerrainSurface
+
+ENGINES = ("mujoco", "bullet")
+
+
+class Engine(Protocol):
+    name: str
+    step: Callable[[mujoco.MjModel, mujoco.MjData], None]
+
+    def start(self) -> None:
+        """Take over the state in MjData (after the initial state is set there)."""
+
+    def settings(self) -> dict[str, Any]:
+        """What provenance.json records of the engine."""
+
+    def close(self) -> None: ...
+
+
+class MuJoCoEngine:
+    name = "mujoco"
+    step = staticmethod(mujoco.mj_step)
+
+    def start(self) -> None:
+        pass
+
+    def settings(self) -> dict[str, Any]:
+        return {"engine": "mujoco", "mujoco": mujoco.__version__}
+
+    def close(self) -> None:
+        pass
+
+
+class EngineUnavailable(RuntimeError):
+    """The engine a run names is not installed (one line, names the extra to install)."""
+
+
+def make_engine(name: str, m: mujoco.MjModel, d: mujoco.MjData, terrain: TerrainSurface,
+                contact_sensors: np.ndarray) -> Engine:  # fmt: skip
+    """The engine `physics.engine` names, on the run's compiled model and data."""
+    if name == "mujoco":
+        return MuJoCoEngine()
+    if name == "bullet":
+        if importlib.util.find_spec("pybullet") is None:  # not imported here: repro.sim.bullet silences its banner
+            raise EngineUnavailable("physics.engine 'bullet' needs pybullet: pip install -e '.[bullet]'")
+        from repro.sim.bullet import BulletEngine
+
+        return BulletEngine(m, d, terrain, contact_sensors)
+    raise ValueError(f"physics.engine: unknown engine '{name}' (known: {', '.join(ENGINES)})")
