@@ -17,13 +17,14 @@ from repro.report.sensitivity.gains import gain_sensitivity, mass_model, roll_ga
 from repro.report.sensitivity.gaits import pace_gait, stop_time
 from repro.report.sensitivity.protocol import contact_model, latency, push_recovery
 from repro.report.sensitivity.terrain import terrain_scale
+from repro.report.sensitivity.engine import engine_comparison
 from repro.report.sensitivity.physics import physics_sensitivity
 from repro.report.sensitivity.tuning import tuning
 from repro.report.tables import md_table, write_table
 
 BUILDERS: tuple[Callable[[RunsData], Section], ...] = (
     foot_shape, stop_time, roll_gains, mass_model, terrain_scale, gain_sensitivity, robustness_map, pace_gait,
-    push_recovery, contact_model, latency, physics_sensitivity, tuning,
+    push_recovery, contact_model, latency, physics_sensitivity, engine_comparison, tuning,
 )
 
 

@@ -31,6 +31,7 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "contact-model": ("contact-model", ("contact-model",)),
     "latency": ("latency", ("latency",)),
     "physics-sensitivity": ("physics-sensitivity", ("physics-sensitivity",)),
+    "engine": ("engine-comparison", ("engine-comparison", "controller-comparison")),
     "tuning": ("tuned-comparison", ("tuned-proposed", "tuned-trajectory", "tuned-vmc_fixed_swing")),
 }
 EXPERIMENTS: dict[str, str] = {exp: f"the {sec} section" for sec, (_, exps) in SECTIONS.items() for exp in exps}

@@ -44,8 +44,8 @@ def _json(v):
 
 
 def physics_sensitivity(data: RunsData) -> Section:
-    sec = Section("physics-sensitivity", "Does it hold on another contact model? (MuJoCo contact and solver settings)",
-                  PHYSICS_EXPERIMENT)
+    sec = Section("physics-sensitivity", "Does it hold on another contact model or engine? (MuJoCo contact and solver "
+                  "settings, PyBullet)", PHYSICS_EXPERIMENT)
     cases = physics_cases(data)
     if not cases or len(cases[0][1]) == 0:
         return sec
@@ -67,7 +67,9 @@ def physics_sensitivity(data: RunsData) -> Section:
     n_ref = len(cases[0][1])
     md = md_table(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
     sec.table = (pd.DataFrame(rows), md)
-    sec.figure = _figure(cases)
+    sec.figure = metrics_figure(cases, "fig_sens_physics_sensitivity", "Headline metrics across MuJoCo settings",
+                                "Headline metrics per setting (shaded: the reference, MuJoCo at its defaults; each other "
+                                "column changes one setting, or the engine)")  # fmt: skip
     by = {k: [c for c in ids if robust.get(c) == k] for k in (ROBUST, SETTING_DEPENDENT, UNTESTABLE, INCOMPLETE)}
     ref_v = {r.id: r.verdict for r in by_case[0][1]}
     detail = []
@@ -81,7 +83,8 @@ def physics_sensitivity(data: RunsData) -> Section:
                    "untestable": float(len(by[UNTESTABLE])), "incomplete": float(len(by[INCOMPLETE]))}
     sec.finding = (f"Of {len(ids)} headline claims, {len(by[ROBUST])} {'keeps' if len(by[ROBUST]) == 1 else 'keep'} a decided verdict at the reference and under "
                    f"all {n_set} one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and "
-                   f"foot geometry ({', '.join(by[ROBUST]) or 'none'}); untestable (inconclusive at every setting): "
+                   f"foot geometry{', and on PyBullet' if any(n.startswith('engine') for n in names) else ''} "
+                   f"({', '.join(by[ROBUST]) or 'none'}); untestable (inconclusive at every setting): "
                    f"{', '.join(by[UNTESTABLE]) or 'none'}; incomplete (a setting without all the reference's runs): "
                    f"{', '.join(by[INCOMPLETE]) or 'none'}; setting-dependent: " + ("; ".join(detail) or "none")
                    + f". Reference: {n_ref} runs ({len(ctrls)} controllers, {', '.join(grounds)}, "
@@ -91,7 +94,9 @@ def physics_sensitivity(data: RunsData) -> Section:
     return sec
 
 
-def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
+def metrics_figure(cases: list[tuple[str, pd.DataFrame]], name: str, title: str, lead: str) -> F.FigureResult:
+    """The headline metrics per case (the first shaded: the reference), per controller and terrain, every run
+    as a dot; `lead` opens the caption."""
     ctrls = [c for c in CONTROLLERS if any((g.controller == c).any() for _, g in cases)]
     kinds = [k for k in ("flat", "uneven") if any((g.terrain_kind == k).any() for _, g in cases)]
     x = np.arange(len(cases))
@@ -116,9 +121,8 @@ def _figure(cases: list[tuple[str, pd.DataFrame]]) -> F.FigureResult:
                     ax.set_title(f"({'ab'[col]}) {labels.get(kind, kind)}")
             axes[-1, col].set_xticks(x, [name for name, _ in cases], rotation=70, ha="right", fontsize=7)
         fig.legend(loc="outside upper center", ncol=len(ctrls), frameon=False)
-    caption = ("Headline metrics per MuJoCo setting (shaded: the reference at the defaults; each other column changes "
-               "one setting): fall rate with its 95 % interval, and over the runs that did not fall the forward speed and "
+    caption = (lead + ": fall rate with its 95 % interval, and over the runs that did not fall the forward speed and "
                "roll RMS (mean, 95 % bootstrap CI, every run as a dot). Per controller: "
                + ", ".join(f"{CONTROLLERS[c]} {falls_of(cases[0][1][cases[0][1].controller == c])} falls at the reference"
                            for c in ctrls) + ".")
-    return F.FigureResult("fig_sens_physics_sensitivity", "Headline metrics across MuJoCo settings", fig, caption)
+    return F.FigureResult(name, title, fig, caption)
