@@ -76,7 +76,7 @@ def test_expected_entities_exist(store) -> None:
         [f"/{rec.ROBOT}/{b}" for b in BODIES] + [f"/{rec.TERRAIN}/ground", f"/{rec.FEET_PLANNED}"]
         + [f"/{rec.FEET_PLANNED_PATH}", f"/{rec.FEET_MEASURED_PATH}", f"/{rec.CONTACT_FORCES}", f"/{rec.VMC_WRENCH}"]
         + [f"/{rec.plot_path(g)}" for g in rec.PLOT_GROUPS] + [f"/{rec.GAIT}/{leg}" for leg in LEG_NAMES]
-        + ["/__properties/config", "/__properties/summary", "/__properties/provenance"]
+        + ["/__properties/config", "/__properties/summary", "/__properties/provenance", "/__properties/engine"]
     )
     missing = [p for p in expected if f"{p} rows=" not in summary]
     assert not missing
@@ -289,3 +289,10 @@ def test_view_run_without_recording_names_the_command(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["view", run.name, "--runs", str(tmp_path)])
     assert result.exit_code == 2
     assert "no recording for" in _output(result)
+
+
+def test_a_second_engine_is_named_in_the_recording_name() -> None:
+    from repro.config.schema import RunConfig
+
+    assert "bullet" not in rec.recording_name(RunConfig(), "flat-trot")
+    assert " · seed 0 · bullet · flat-trot" in rec.recording_name(RunConfig.model_validate({"physics": {"engine": "bullet"}}), "flat-trot")

@@ -113,7 +113,8 @@ def terrain_label(cfg: RunConfig) -> str:
 def recording_name(cfg: RunConfig, experiment: str) -> str:
     """What tells runs apart first (controller, terrain, seed), the experiment last: the viewer's list
     of sources cuts long names."""
-    return f"{cfg.controller.name} · {terrain_label(cfg)} · seed {cfg.seed} · {experiment}"
+    engine = "" if cfg.physics.engine == "mujoco" else f" · {cfg.physics.engine}"  # the reference engine unnamed
+    return f"{cfg.controller.name} · {terrain_label(cfg)} · seed {cfg.seed}{engine} · {experiment}"
 
 
 def recording_parts(result: EpisodeResult, summary: dict) -> Iterator[Part]:
@@ -169,6 +170,8 @@ def _properties(result: EpisodeResult, summary: dict) -> Iterator[Property]:
     yield Property("config", rr.AnyValues(json=json.dumps(cfg.model_dump(mode="json"), sort_keys=True)))
     yield Property("summary", rr.AnyValues(**_any_values({k: v for k, v in summary.items() if k not in TIMING_KEYS})))
     yield Property("provenance", rr.AnyValues(**_provenance()))
+    if result.engine:  # which physics engine ran it, with its settings (repro.sim.engines)
+        yield Property("engine", rr.AnyValues(**_any_values(result.engine)))
 
 
 @functools.cache
