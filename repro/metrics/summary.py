@@ -15,10 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
-import pandas as pd
 
 from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES, GaitScheduler
@@ -65,49 +64,85 @@ class Touchdowns:
     steady_load: np.ndarray  # the leg's steady stance load [N]
 
 
-class RunData:
-    """A stored run as the metrics see it; shared intermediate results are computed once."""
+class Columns:
+    """A table's columns by name as numpy arrays, read once each: from a DataFrame (a stored run's
+    tables) or a dict of column arrays (the episode's, repro.sim.timeseries), optionally the rows of a
+    mask. The metrics compute on these arrays alone, so an episode's summary needs no DataFrame (the
+    values are those of the DataFrame's columns: the same arrays, the same numpy operations)."""
 
-    def __init__(self, ts: pd.DataFrame, contacts: pd.DataFrame | None, cfg: RunConfig, fall_time_s: float | None):
-        self.ts, self.contacts, self.cfg = ts, contacts, cfg
+    def __init__(self, source: Any, mask: np.ndarray | None = None) -> None:
+        self._source, self._mask, self._cache = source, mask, {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        col = self._cache.get(name)
+        if col is None:
+            col = self._source[name]
+            col = col.to_numpy() if hasattr(col, "to_numpy") else np.asarray(col)
+            if self._mask is not None:
+                col = col[self._mask]
+            self._cache[name] = col
+        return col
+
+    def stack(self, names: list[str]) -> np.ndarray:
+        """Columns side by side, one row per table row."""
+        return np.column_stack([self[n] for n in names])
+
+    def rows(self, mask: np.ndarray) -> "Columns":
+        return Columns(self, mask)
+
+    def __len__(self) -> int:
+        return len(self["t_s"])
+
+
+def columns(table: Any) -> Columns | None:
+    return None if table is None else table if isinstance(table, Columns) else Columns(table)
+
+
+class RunData:
+    """A stored run as the metrics see it; shared intermediate results are computed once.
+
+    `ts`, `contacts`: DataFrames or dicts of column arrays (read through `Columns`)."""
+
+    def __init__(self, ts: Any, contacts: Any, cfg: RunConfig, fall_time_s: float | None):
+        self.ts, self.contacts, self.cfg = columns(ts), columns(contacts), cfg
         self.fall_time_s, self.fell = fall_time_s, fall_time_s is not None
         self.gait = GaitScheduler(cfg.gait)
         self.dt_ctrl = cfg.physics.substeps * cfg.physics.timestep
 
     @cached_property
-    def window(self) -> pd.DataFrame:
-        return self.ts[self.ts.t_s >= self.cfg.stats_start]
+    def window(self) -> Columns:
+        return self.ts.rows(self.ts["t_s"] >= self.cfg.stats_start)
 
     @cached_property
     def span(self) -> float:
-        w = self.window
-        return float(w.t_s.iloc[-1] - w.t_s.iloc[0]) if len(w) >= 2 else float("nan")
+        t = self.window["t_s"]
+        return float(t[-1] - t[0]) if len(t) >= 2 else float("nan")
 
     def degrees(self, col: str) -> np.ndarray:
-        return np.degrees(self.window[col].to_numpy())
+        return np.degrees(self.window[col])
 
     def phase(self, t: np.ndarray, leg: int) -> np.ndarray:
         """Scheduled gait phase in [0, 1) at times t (0 = lift-off)."""
         return (t / self.gait.cycle - self.gait.offsets[leg]) % 1.0
 
     @cached_property
-    def contact_window(self) -> pd.DataFrame | None:
+    def contact_window(self) -> Columns | None:
         c = self.contacts
-        return None if c is None else c[c.t_s >= self.cfg.stats_start]
+        return None if c is None else c.rows(c["t_s"] >= self.cfg.stats_start)
 
     def stance_rows(self, leg: int, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
         """Mask over contact_window: scheduled stance between fractions lo..hi of it, foot in contact."""
         c, frac = self.contact_window, self.gait.swing_fraction
-        p = self.phase(c.t_s.to_numpy(), leg)
+        p = self.phase(c["t_s"], leg)
         s = (p - frac) / (1.0 - frac)
-        return (p >= frac) & (s >= lo) & (s <= hi) & (c[contact_cols("n")[leg]].to_numpy() > 0)
+        return (p >= frac) & (s >= lo) & (s <= hi) & (c[contact_cols("n")[leg]] > 0)
 
     @cached_property
     def touchdowns(self) -> Touchdowns | None:
         c = self.contacts
         if c is None or len(c) < 2:
             return None
-        t = c.t_s.to_numpy()
+        t = c["t_s"]
         dt = float(t[1] - t[0])
         n_window = max(1, int(round(IMPACT_WINDOW_S / dt)))
         cyc, start, end = self.gait.cycle, self.cfg.stats_start, t[-1] + dt
@@ -118,14 +153,14 @@ class RunData:
             lift = lift[(lift >= start - 1e-9) & (lift < end)]
             rows_a = np.searchsorted(t, lift - 1e-9)
             rows_b = np.searchsorted(t, lift + cyc - 1e-9)
-            td = touchdown_indices(c[contact_cols("n")[leg]].to_numpy(), rows_a, rows_b)
+            td = touchdown_indices(c[contact_cols("n")[leg]], rows_a, rows_b)
             keep = (td >= 0) & (td + n_window <= len(c))  # a whole impact window inside the data
             td, lo_t = td[keep], lift[keep]
-            fn = c[contact_cols("fn")[leg]].to_numpy()
+            fn = c[contact_cols("fn")[leg]]
             peaks, rises = window_peaks(fn, td, n_window)
             mask = self.stance_rows(leg, *STEADY_LOAD_STANCE)
-            load = float(np.median(self.contact_window[contact_cols("fn")[leg]].to_numpy()[mask])) if mask.any() else np.nan
-            vz = np.abs(c[contact_cols("vz")[leg]].to_numpy()[td])
+            load = float(np.median(self.contact_window[contact_cols("fn")[leg]][mask])) if mask.any() else np.nan
+            vz = np.abs(c[contact_cols("vz")[leg]][td])
             parts.append((np.full(len(td), leg), td, t[td] - lo_t, vz, peaks, rises / dt, np.full(len(td), load)))
         return Touchdowns(*(np.concatenate([p[i] for p in parts]) for i in range(7)))
 
@@ -147,12 +182,13 @@ def _td(field: str) -> Callable[[RunData], float]:
 # --- progress and survival ---------------------------------------------------------------------------
 @metric("distance_m", "m", 2, "trunk x displacement over the whole episode (to the end or the fall)")
 def _distance(r: RunData) -> float:
-    return float(r.ts.trunk_x_m.iloc[-1] - r.ts.trunk_x_m.iloc[0])
+    x = r.ts["trunk_x_m"]
+    return float(x[-1] - x[0])
 
 
 @metric("survival_time_s", "s", 2, "time to the fall, or the simulated time of a run that did not fall")
 def _survival(r: RunData) -> float:
-    return r.fall_time_s if r.fell else float(r.ts.t_s.iloc[-1] + r.dt_ctrl)
+    return r.fall_time_s if r.fell else float(r.ts["t_s"][-1] + r.dt_ctrl)
 
 
 @metric("mean_forward_speed_mps", "m/s", 3,
@@ -164,8 +200,8 @@ def _speed_survivors(r: RunData) -> float | None:
 @metric("speed_until_end_mps", "m/s", 3,
         "every run: trunk x displacement over the steady window up to the end or the fall (collapse included)")  # fmt: skip
 def _speed_until_end(r: RunData) -> float:
-    w = r.window
-    return float(w.trunk_x_m.iloc[-1] - w.trunk_x_m.iloc[0]) / r.span
+    x = r.window["trunk_x_m"]
+    return float(x[-1] - x[0]) / r.span
 
 
 # --- attitude --------------------------------------------------------------------------------------------
@@ -206,7 +242,7 @@ def _pitch_max(r: RunData) -> float:
 
 @metric("yaw_drift_deg", "deg", 2, "yaw at the window's end minus at its start (unwrapped)")
 def _yaw_drift(r: RunData) -> float:
-    yaw = np.unwrap(r.window.yaw_rad.to_numpy())
+    yaw = np.unwrap(r.window["yaw_rad"])
     return float(np.degrees(yaw[-1] - yaw[0]))
 
 
@@ -217,7 +253,7 @@ def _yaw_drift(r: RunData) -> float:
 def _contact_slip(r: RunData) -> float:
     if r.contact_window is None:
         return float("nan")
-    slips = [r.contact_window[contact_cols("slip")[leg]].to_numpy()[r.stance_rows(leg)] for leg in range(4)]
+    slips = [r.contact_window[contact_cols("slip")[leg]][r.stance_rows(leg)] for leg in range(4)]
     return _mean(np.concatenate(slips))
 
 
@@ -225,7 +261,7 @@ def _contact_slip(r: RunData) -> float:
 def _contacts_per_foot(r: RunData) -> float:
     if r.contact_window is None:
         return float("nan")
-    counts = [r.contact_window[contact_cols("n")[leg]].to_numpy()[r.stance_rows(leg)] for leg in range(4)]
+    counts = [r.contact_window[contact_cols("n")[leg]][r.stance_rows(leg)] for leg in range(4)]
     return _mean(np.concatenate(counts))
 
 
@@ -282,8 +318,8 @@ def _td_in_stop(r: RunData) -> float:
 def _foot_centre_speed(r: RunData) -> float:
     w, speeds = r.window, []
     for leg in LEG_NAMES:
-        c = w[f"contact_{leg}"].to_numpy().astype(bool)
-        xy = w[[f"footw_{leg}_x_m", f"footw_{leg}_y_m"]].to_numpy()
+        c = w[f"contact_{leg}"].astype(bool)
+        xy = w.stack([f"footw_{leg}_x_m", f"footw_{leg}_y_m"])
         v = np.linalg.norm(np.diff(xy, axis=0), axis=1) / r.dt_ctrl
         speeds.append(v[c[1:] & c[:-1]])
     return _mean(np.concatenate(speeds))
@@ -292,9 +328,9 @@ def _foot_centre_speed(r: RunData) -> float:
 @metric("swing_tracking_rms_m", "m", 4, "RMS distance between planned and measured swing foot (hip frame)")
 def _swing_tracking(r: RunData) -> float:
     w = r.window
-    sw = w[leg_cols("swing")].to_numpy().astype(bool)
-    plan_x, plan_z = w[leg_cols("plan", "_x_m")].to_numpy(), w[leg_cols("plan", "_z_m")].to_numpy()
-    foot_x, foot_z = w[leg_cols("foot", "_x_m")].to_numpy(), w[leg_cols("foot", "_z_m")].to_numpy()
+    sw = w.stack(leg_cols("swing")).astype(bool)
+    plan_x, plan_z = w.stack(leg_cols("plan", "_x_m")), w.stack(leg_cols("plan", "_z_m"))
+    foot_x, foot_z = w.stack(leg_cols("foot", "_x_m")), w.stack(leg_cols("foot", "_z_m"))
     err2 = (plan_x - foot_x) ** 2 + (plan_z - foot_z) ** 2
     err2 = err2[sw & np.isfinite(err2)]
     return float(np.sqrt(np.mean(err2))) if err2.size else float("nan")
@@ -302,16 +338,19 @@ def _swing_tracking(r: RunData) -> float:
 
 @metric("max_abs_torque_nm", "N m", 0, "largest |joint torque| over the steady window, after the actuator limit")
 def _max_torque(r: RunData) -> float:
-    return float(np.max(np.abs(r.window[joint_cols("tau")].to_numpy())))
+    return float(np.max(np.abs(r.window.stack(joint_cols("tau")))))
 
 
 def _clean(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def episode_metrics(ts: pd.DataFrame, contacts: pd.DataFrame | None, cfg: RunConfig,
+def episode_metrics(ts: Any, contacts: Any, cfg: RunConfig,
                     fall_time_s: float | None) -> dict[str, float | None]:  # fmt: skip
-    """Every registered metric; a value that cannot be measured (empty window, no touchdown) is None."""
+    """Every registered metric; a value that cannot be measured (empty window, no touchdown) is None.
+
+    `ts`, `contacts`: the run's tables, as DataFrames or dicts of column arrays (the same values)."""
+    ts = columns(ts)
     if len(ts) < 2:
         return {name: None for name in METRICS}
     r = RunData(ts, contacts, cfg, fall_time_s)

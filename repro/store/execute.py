@@ -29,8 +29,11 @@ from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, p
 
 
 def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
-    ts = result.timeseries
-    sim_time = float(ts.t_s.iloc[-1] + cfg.physics.substeps * cfg.physics.timestep) if len(ts) else 0.0
+    # the metrics read the episode's column arrays (the DataFrames' own columns) when it has them
+    ts = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
+    contacts = result.contacts if result.contacts_arrays is None else result.contacts_arrays
+    t = ts["t_s"]
+    sim_time = float(t[len(t) - 1] + cfg.physics.substeps * cfg.physics.timestep) if len(t) else 0.0
     summary: dict[str, Any] = {
         "run_id": run_id(cfg),
         "experiment": experiment,
@@ -46,7 +49,7 @@ def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any])
         "fall_time_s": result.fall_time_s,
     }
     summary["metrics_version"] = metrics_version()
-    summary.update(episode_metrics(ts, result.contacts, cfg, result.fall_time_s))
+    summary.update(episode_metrics(ts, contacts, cfg, result.fall_time_s))
     summary["wall_time_s"] = result.wall_time_s
     summary["physics_wall_time_s"] = result.physics_time_s
     summary["real_time_factor"] = sim_time / result.wall_time_s if result.wall_time_s > 0 else None
