@@ -20,8 +20,12 @@ copies sensordata only after the other substeps (`ContactLog.inner`, ~3 % of the
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from repro.control.gait import LEG_NAMES
 from repro.sim.physics import foot_contact_state
@@ -68,7 +72,9 @@ def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.DataFrame:
     """The table of `contact_arrays` as a DataFrame."""
-    return pd.DataFrame(contact_arrays(sensordata, ids, terrain, timestep), copy=False)
+    from repro.sim.timeseries import frame
+
+    return frame(contact_arrays(sensordata, ids, terrain, timestep))
 
 
 def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:

@@ -10,7 +10,7 @@ instability warnings end it as `diverged` with the reason. Nothing here raises f
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import mujoco
@@ -27,13 +27,14 @@ from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
 from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
-from repro.sim.timeseries import StepLog, frame, timeseries_arrays
+from repro.sim.timeseries import FrameOf, StepLog, timeseries_arrays
 
 @dataclass
 class EpisodeResult:
     config: RunConfig
-    timeseries: pd.DataFrame
-    contacts: pd.DataFrame  # one row per physics step (repro.sim.contacts)
+    # the two tables as DataFrames, built from their arrays (below) on first use (repro.sim.timeseries.FrameOf)
+    timeseries: pd.DataFrame = field(default=FrameOf("timeseries_arrays"), kw_only=True, repr=False)
+    contacts: pd.DataFrame = field(default=FrameOf("contacts_arrays"), kw_only=True, repr=False)  # per physics step
     status: str  # "ok" | "fell" | "diverged"
     reason: str  # empty when ok
     fall_time_s: float | None
@@ -149,11 +150,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     contact_columns = contact_arrays(
         physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep
     )
-    timeseries, contacts = frame(ts_arrays), frame(contact_columns)
     return EpisodeResult(
         config=cfg,
-        timeseries=timeseries,
-        contacts=contacts,
         status=status,
         reason=reason,
         fall_time_s=fall_time,

@@ -8,8 +8,12 @@ world positions of the foot sites. `force_*` is the total ground force on a foot
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from repro.control.gait import LEG_NAMES
 from repro.model.robot import JOINT_NAMES
@@ -89,7 +93,34 @@ def build_timeseries(log: StepLog, physics, terrain, cfg) -> pd.DataFrame:
 
 def frame(arrays: dict[str, np.ndarray]) -> pd.DataFrame:
     """Named columns -> DataFrame, in their order (one float64 block and one int8 block)."""
+    import pandas as pd
+
     return pd.DataFrame(arrays, copy=False)
+
+
+class FrameOf:
+    """A dataclass field holding a table as a DataFrame, built from the column arrays of another field
+    on first use when none was given (`frame`): a run's worker writes parquet and computes its metrics
+    from the arrays and never needs the DataFrame. Used as `field(default=FrameOf("x_arrays"), kw_only=True)`."""
+
+    def __init__(self, arrays_field: str) -> None:
+        self.arrays_field = arrays_field
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = f"_{name}_frame"
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = obj.__dict__.get(self.slot)
+        if value is None:
+            arrays = getattr(obj, self.arrays_field)
+            if arrays is not None:
+                value = obj.__dict__[self.slot] = frame(arrays)
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self.slot] = None if isinstance(value, FrameOf) else value  # the default: none given
 
 
 def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarray]:
