@@ -28,7 +28,6 @@ if TYPE_CHECKING:
     import pandas as pd
 
 from repro.control.gait import LEG_NAMES
-from repro.sim.physics import foot_contact_state
 
 PER_LEG = (("n", ""), ("fn", "_n"), ("ft", "_n"), ("vz", "_mps"), ("slip", "_mps"))
 COLUMNS = ["t_s"] + [f"{name}_{leg}{suffix}" for name, suffix in PER_LEG for leg in LEG_NAMES]
@@ -79,6 +78,8 @@ def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.D
 
 def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:
     """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each."""
+    from repro.sim.physics import foot_contact_state  # here: the column names import no MuJoCo
+
     s = foot_contact_state(sensordata, ids)
     n = len(sensordata)
     count, force, point = s["count"], s["force"], s["point"]

@@ -15,16 +15,17 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, Thr
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from repro.config.experiment import PlannedRun
 from repro.config.schema import RunConfig
 from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
-from repro.sim.episode import run_episode
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
 
 
@@ -85,6 +86,8 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     cfg = None
     try:
         cfg = RunConfig.model_validate(cfg_json)  # in this worker: its plug-ins must import here (e.g. on Ray)
+        from repro.sim.episode import run_episode  # here: a sweep's driver never simulates (the workers preload it)
+
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path
@@ -175,7 +178,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
     # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
     # no fork of this process, which may hold threads: rich's progress refresh).
     ctx = get_context("forkserver")
-    ctx.set_forkserver_preload(["repro.store.execute"])
+    ctx.set_forkserver_preload(["repro.store.execute", "repro.sim.episode"])
     workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,
                              initializer=_ignore_sigint) as pool:
@@ -219,6 +222,8 @@ def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
         for k, v in (s.get("axes") or {}).items():
             row[f"axis_{k}"] = v if not isinstance(v, (list, dict)) else str(v)
         rows.append(row)
+    import pandas as pd
+
     df = pd.DataFrame(rows)
     if len(df):
         df = df.sort_values("run_id", kind="stable").reset_index(drop=True)

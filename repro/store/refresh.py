@@ -13,7 +13,6 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-import pandas as pd
 import yaml
 
 from repro.config.schema import RunConfig
@@ -33,6 +32,8 @@ def is_stale(summary: dict[str, Any]) -> bool:
 def recompute_summary(run_dir: Path, summary: dict[str, Any]) -> dict[str, Any]:
     """The summary with every metric recomputed from the run folder's tables."""
     cfg = RunConfig.model_validate(yaml.safe_load((run_dir / CONFIG_FILE).read_text()))
+    import pandas as pd
+
     ts = pd.read_parquet(run_dir / TIMESERIES_FILE)
     contacts_path = run_dir / CONTACTS_FILE
     contacts = pd.read_parquet(contacts_path) if contacts_path.is_file() else None
@@ -94,6 +95,8 @@ def stale_in_store(root: Path) -> list[dict[str, Any]]:
 def refresh_store(root: Path, jobs: int = 1) -> int:
     """Recompute every stale summary in the store, then each affected experiment's summary table (for
     the same runs as before). Returns how many summaries were recomputed."""
+    import pandas as pd
+
     from repro.store.execute import write_experiment_summary
 
     stale = stale_in_store(root)

@@ -23,13 +23,15 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 import repro
 from repro.config.schema import RunConfig
@@ -513,7 +515,7 @@ PARQUET_OPTIONS: dict[str, Any] = {"use_dictionary": False, "compression": "lz4"
 def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
     """A run's table as arrow columns, named and typed as the frame's (read back by pandas.read_parquet as the
     same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
-    columns = {name: s.to_numpy() for name, s in table.items()} if isinstance(table, pd.DataFrame) else table
+    columns = table if isinstance(table, dict) else {name: s.to_numpy() for name, s in table.items()}  # a DataFrame
     return pa.Table.from_arrays([pa.array(v) for v in columns.values()], names=list(columns))
 
 
