@@ -113,18 +113,22 @@ def _noise(x: np.ndarray, y: np.ndarray, per: int, dirs: np.ndarray, perm: np.nd
     int_x = np.floor(x)
     int_y = np.floor(y)
     total = np.zeros_like(x)
+    # Per axis and corner offset (0 or 1), what the four corners share: computed once each, the same
+    # operations on the same values as per corner, so the same bits.
+    axis = {}
+    for name, v, iv in (("x", x, int_x), ("y", y, int_y)):
+        for o in (0, 1):
+            g = iv + o
+            dist = np.abs(v - g)
+            # 1 - quintic fade: the PROTO's "surflet" falloff.
+            poly = 1 - 6 * dist**5 + 15 * dist**4 - 10 * dist**3
+            axis[name, o] = (v - g, poly, g.astype(np.int64) % per)
     # Corner order of the JS sum: (0,0) + (1,0) + (0,1) + (1,1).
     for ox, oy in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        gx = int_x + ox
-        gy = int_y + oy
-        dist_x = np.abs(x - gx)
-        dist_y = np.abs(y - gy)
-        # 1 - quintic fade: the PROTO's "surflet" falloff.
-        poly_x = 1 - 6 * dist_x**5 + 15 * dist_x**4 - 10 * dist_x**3
-        poly_y = 1 - 6 * dist_y**5 + 15 * dist_y**4 - 10 * dist_y**3
-        hashed = perm[perm[gx.astype(np.int64) % per] + gy.astype(np.int64) % per]
+        (rx, poly_x, hx), (ry, poly_y, hy) = axis["x", ox], axis["y", oy]
+        hashed = perm[perm[hx] + hy]
         d = dirs[hashed - 1]
-        grad = (x - gx) * d[..., 0] + (y - gy) * d[..., 1]
+        grad = rx * d[..., 0] + ry * d[..., 1]
         total = total + poly_x * poly_y * grad
     return total
 
