@@ -437,7 +437,7 @@ class RunStore:
                 pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
                 (tmp / CONFIG_FILE).write_text(config_text)
                 if table is not None:
-                    pq.write_table(table, tmp / TIMESERIES_FILE, **PARQUET_OPTIONS)
+                    _write_arrow(table, tmp / TIMESERIES_FILE)
                 for done in pending:
                     done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
@@ -521,7 +521,16 @@ def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
 
 def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
     """A run's table as parquet, without dictionary pages (its floats are nearly all distinct)."""
-    pq.write_table(_arrow(table), path, **PARQUET_OPTIONS)
+    _write_arrow(_arrow(table), path)
+
+
+def _write_arrow(table: pa.Table, path: Path) -> None:
+    """Encoded in memory, then written in one call: the same bytes as pq.write_table to the path, whose file
+    sink writes every page on its own (half of the write's CPU on this host, 2.5 of 4.7 ms for a 5 s run)."""
+    buf = pa.BufferOutputStream()
+    pq.write_table(table, buf, **PARQUET_OPTIONS)
+    with open(path, "wb") as fh:
+        fh.write(buf.getvalue())
 
 
 def now() -> datetime:
