@@ -19,6 +19,7 @@ from repro.store.execute import (
     is_failure,
     local_executor,
     plan_pending,
+    prestart_workers,
     write_experiment_summary,
 )
 from repro.store.runstore import MANIFEST_FILE, RunStore, run_id
@@ -82,6 +83,8 @@ def run_experiment(
         raise ConfigError(f"{name}: {total} runs over its included experiments "
                           f"({', '.join(f'{e.name} {grid_size(e)}' for e in experiments)}), "
                           f"more than the limit of {max_runs} (raise it with --max-runs)")
+    if executor == "local":
+        prestart_workers(jobs, total)  # the workers' imports run beside the planning below
     store.prepare()
     planned: list[PlannedRun] = [run for exp in experiments for run in expand(exp, max_runs=max_runs)]
     for exp in experiments:

@@ -175,10 +175,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
-    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
-    # no fork of this process, which may hold threads: rich's progress refresh).
-    ctx = get_context("forkserver")
-    ctx.set_forkserver_preload(["repro.store.execute", "repro.sim.episode"])
+    ctx = _pool_context()
     workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,
                              initializer=_ignore_sigint) as pool:
@@ -201,6 +198,26 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
             for fut in inflight:
                 fut.cancel()
             raise
+
+
+def _pool_context():
+    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
+    # no fork of this process, which may hold threads: rich's progress refresh).
+    ctx = get_context("forkserver")
+    ctx.set_forkserver_preload(["repro.store.execute", "repro.sim.episode"])
+    return ctx
+
+
+def prestart_workers(jobs: int, n_runs: int) -> None:
+    """Start the fork server now if a sweep will likely need a pool (local_executor's condition on the
+    planned runs): its imports (~1 s: the simulation, MuJoCo, dm_control) then overlap the driver's planning
+    (validating and hashing every run, verifying the store) instead of following it. If every run turns
+    out to be reused, the idle server exits with this process."""
+    if jobs > 1 and n_runs > 1:
+        from multiprocessing import forkserver
+
+        _pool_context()
+        forkserver.ensure_running()
 
 
 def _ignore_sigint() -> None:
