@@ -317,6 +317,8 @@ def with_overrides(
     max_runs: int = MAX_RUNS,
 ) -> ExperimentConfig:
     """Command-line overrides go through the same validation as the file."""
+    if duration is None and seeds is None and not sets:
+        return exp  # nothing to override: as loaded (load_experiment expanded it against max_runs already)
     data = exp.model_dump(mode="json")
     if duration is not None:
         data["base"]["duration"] = duration
