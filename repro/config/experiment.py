@@ -241,6 +241,14 @@ def _show(point: dict[str, Any]) -> str:
     return ", ".join(f"{a}={v!r}" for a, v in point.items()) or "base"
 
 
+# The last few expansions, by experiment object (held here, so an id is not reused while it is a key):
+# load_experiment expands a file to validate it and `repro run` then expands the same object again, each
+# ~1 s for a 400-run sweep (mostly the configs' validation). A successful expansion does not depend on the
+# source or lines (they name the place of an error), so the object and max_runs are the key.
+_EXPANDED: dict[int, tuple[ExperimentConfig, int, list[PlannedRun]]] = {}
+_EXPANDED_KEEP = 8
+
+
 def expand(
     exp: ExperimentConfig,
     source: str = "<experiment>",
@@ -252,6 +260,17 @@ def expand(
     Refuses (ConfigError) a grid above max_runs, before expanding it, and two points that are one run.
     A run's axes are every path of the forms, at its resolved value (one-at-a-time paths at the base
     value where the run does not vary them), for the summary table."""
+    hit = _EXPANDED.get(id(exp))
+    if hit is not None and hit[0] is exp and hit[1] == max_runs:
+        return [PlannedRun(r.experiment, r.config, dict(r.axes)) for r in hit[2]]
+    runs = _expand(exp, source, lines, max_runs)
+    _EXPANDED[id(exp)] = (exp, max_runs, runs)
+    while len(_EXPANDED) > _EXPANDED_KEEP:
+        del _EXPANDED[next(iter(_EXPANDED))]
+    return [PlannedRun(r.experiment, r.config, dict(r.axes)) for r in runs]
+
+
+def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, max_runs: int) -> list[PlannedRun]:
     check_grid(exp, source, lines, max_runs)
     form_of = exp.axes
     base = exp.base.model_dump(mode="json")
