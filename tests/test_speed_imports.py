@@ -28,6 +28,7 @@ def test_the_api_and_the_cli_import_no_heavy_library():
 def test_the_worker_preload_imports_the_simulation():
     got = _imported_by("import repro.store.execute, repro.sim.episode")
     assert got["mujoco"] and got["dm_control"]
+    assert not got["pandas"]  # a run's tables are written and summarised from arrays
 
 
 def test_the_column_layout_s_joint_names_are_the_robot_s():
@@ -35,3 +36,18 @@ def test_the_column_layout_s_joint_names_are_the_robot_s():
     from repro.sim import timeseries
 
     assert timeseries.JOINT_NAMES == JOINT_NAMES
+
+
+def test_a_worker_runs_without_pandas(tmp_path):
+    """A whole run in a worker (simulate, summarise, write its folder) with pandas made unimportable."""
+    code = f"""
+import sys
+sys.modules["pandas"] = None
+from repro.config.schema import RunConfig
+from repro.store.execute import execute_run
+cfg = RunConfig.model_validate({{"duration": 0.5, "stats_start": 0.25, "terrain": "uneven"}})
+s = execute_run("mini", cfg.model_dump(mode="json"), {str(tmp_path)!r}, {{}}, None)
+assert s["status"] == "ok", s.get("traceback")
+"""
+    _imported_by(code)
+    assert len(list(tmp_path.glob("mini/*/manifest.json"))) == 1

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
-import pandas as pd
 from dm_control.mujoco import wrapper
+
+if TYPE_CHECKING:
+    import pandas as pd  # the tables' DataFrames are built on first use (EpisodeResult)
 
 from repro.config.schema import RunConfig
 from repro.control.controllers import make_controller

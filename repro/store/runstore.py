@@ -516,7 +516,16 @@ def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
     """A run's table as arrow columns, named and typed as the frame's (read back by pandas.read_parquet as the
     same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
     columns = table if isinstance(table, dict) else {name: s.to_numpy() for name, s in table.items()}  # a DataFrame
-    return pa.Table.from_arrays([pa.array(v) for v in columns.values()], names=list(columns))
+    return pa.Table.from_arrays([_column(v) for v in columns.values()], names=list(columns))
+
+
+def _column(v: np.ndarray) -> pa.Array:
+    """pa.array(v), for a contiguous numeric column as arrow's buffer of it (what pa.array makes of it: no
+    validity bitmap, NaN a value), without pa.array's check of whether v is a pandas object, which imports
+    pandas (0.25 s a worker otherwise never spends)."""
+    if v.ndim == 1 and v.dtype.kind in "fiu" and v.flags.c_contiguous and v.dtype.isnative:
+        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v), [None, pa.py_buffer(v)])
+    return pa.array(v)
 
 
 def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
