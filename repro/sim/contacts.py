@@ -20,11 +20,14 @@ copies sensordata only after the other substeps (`ContactLog.inner`, ~3 % of the
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from repro.control.gait import LEG_NAMES
-from repro.sim.physics import foot_contact_state
 
 PER_LEG = (("n", ""), ("fn", "_n"), ("ft", "_n"), ("vz", "_mps"), ("slip", "_mps"))
 COLUMNS = ["t_s"] + [f"{name}_{leg}{suffix}" for name, suffix in PER_LEG for leg in LEG_NAMES]
@@ -68,11 +71,15 @@ def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.DataFrame:
     """The table of `contact_arrays` as a DataFrame."""
-    return pd.DataFrame(contact_arrays(sensordata, ids, terrain, timestep), copy=False)
+    from repro.sim.timeseries import frame
+
+    return frame(contact_arrays(sensordata, ids, terrain, timestep))
 
 
 def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:
     """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each."""
+    from repro.sim.physics import foot_contact_state  # here: the column names import no MuJoCo
+
     s = foot_contact_state(sensordata, ids)
     n = len(sensordata)
     count, force, point = s["count"], s["force"], s["point"]

@@ -10,13 +10,15 @@ instability warnings end it as `diverged` with the reason. Nothing here raises f
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
-import pandas as pd
 from dm_control.mujoco import wrapper
+
+if TYPE_CHECKING:
+    import pandas as pd  # the tables' DataFrames are built on first use (EpisodeResult)
 
 from repro.config.schema import RunConfig
 from repro.control.controllers import make_controller
@@ -28,13 +30,14 @@ from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensorda
 from repro.sim.engines import make_engine
 from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
-from repro.sim.timeseries import StepLog, frame, timeseries_arrays
+from repro.sim.timeseries import FrameOf, StepLog, timeseries_arrays
 
 @dataclass
 class EpisodeResult:
     config: RunConfig
-    timeseries: pd.DataFrame
-    contacts: pd.DataFrame  # one row per physics step (repro.sim.contacts)
+    # the two tables as DataFrames, built from their arrays (below) on first use (repro.sim.timeseries.FrameOf)
+    timeseries: pd.DataFrame = field(default=FrameOf("timeseries_arrays"), kw_only=True, repr=False)
+    contacts: pd.DataFrame = field(default=FrameOf("contacts_arrays"), kw_only=True, repr=False)  # per physics step
     status: str  # "ok" | "fell" | "diverged"
     reason: str  # empty when ok
     fall_time_s: float | None
@@ -155,11 +158,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     contact_columns = contact_arrays(
         physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep
     )
-    timeseries, contacts = frame(ts_arrays), frame(contact_columns)
     return EpisodeResult(
         config=cfg,
-        timeseries=timeseries,
-        contacts=contacts,
         status=status,
         reason=reason,
         fall_time_s=fall_time,

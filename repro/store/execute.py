@@ -15,22 +15,26 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, Thr
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from repro.config.experiment import PlannedRun
 from repro.config.schema import RunConfig
 from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
-from repro.sim.episode import run_episode
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
 
 
 def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
-    ts = result.timeseries
-    sim_time = float(ts.t_s.iloc[-1] + cfg.physics.substeps * cfg.physics.timestep) if len(ts) else 0.0
+    # the metrics read the episode's column arrays (the DataFrames' own columns) when it has them
+    ts = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
+    contacts = result.contacts if result.contacts_arrays is None else result.contacts_arrays
+    t = ts["t_s"]
+    sim_time = float(t[len(t) - 1] + cfg.physics.substeps * cfg.physics.timestep) if len(t) else 0.0
     summary: dict[str, Any] = {
         "run_id": run_id(cfg),
         "experiment": experiment,
@@ -46,7 +50,7 @@ def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any])
         "fall_time_s": result.fall_time_s,
     }
     summary["metrics_version"] = metrics_version()
-    summary.update(episode_metrics(ts, result.contacts, cfg, result.fall_time_s))
+    summary.update(episode_metrics(ts, contacts, cfg, result.fall_time_s))
     summary["wall_time_s"] = result.wall_time_s
     summary["physics_wall_time_s"] = result.physics_time_s
     summary["real_time_factor"] = sim_time / result.wall_time_s if result.wall_time_s > 0 else None
@@ -82,6 +86,8 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
     cfg = None
     try:
         cfg = RunConfig.model_validate(cfg_json)  # in this worker: its plug-ins must import here (e.g. on Ray)
+        from repro.sim.episode import run_episode  # here: a sweep's driver never simulates (the workers preload it)
+
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path
@@ -170,10 +176,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
-    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
-    # no fork of this process, which may hold threads: rich's progress refresh).
-    ctx = get_context("forkserver")
-    ctx.set_forkserver_preload(["repro.store.execute"])
+    ctx = _pool_context()
     workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,
                              initializer=_ignore_sigint) as pool:
@@ -198,6 +201,26 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
             raise
 
 
+def _pool_context():
+    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
+    # no fork of this process, which may hold threads: rich's progress refresh).
+    ctx = get_context("forkserver")
+    ctx.set_forkserver_preload(["repro.store.execute", "repro.sim.episode"])
+    return ctx
+
+
+def prestart_workers(jobs: int, n_runs: int) -> None:
+    """Start the fork server now if a sweep will likely need a pool (local_executor's condition on the
+    planned runs): its imports (~1 s: the simulation, MuJoCo, dm_control) then overlap the driver's planning
+    (validating and hashing every run, verifying the store) instead of following it. If every run turns
+    out to be reused, the idle server exits with this process."""
+    if jobs > 1 and n_runs > 1:
+        from multiprocessing import forkserver
+
+        _pool_context()
+        forkserver.ensure_running()
+
+
 def _ignore_sigint() -> None:
     """Workers leave Ctrl-C to the driver: it stops submitting, the runs in flight finish and are kept."""
     import signal
@@ -217,6 +240,8 @@ def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
         for k, v in (s.get("axes") or {}).items():
             row[f"axis_{k}"] = v if not isinstance(v, (list, dict)) else str(v)
         rows.append(row)
+    import pandas as pd
+
     df = pd.DataFrame(rows)
     if len(df):
         df = df.sort_values("run_id", kind="stable").reset_index(drop=True)

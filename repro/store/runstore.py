@@ -23,13 +23,15 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 import repro
 from repro.config.schema import RunConfig
@@ -435,7 +437,7 @@ class RunStore:
                 pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
                 (tmp / CONFIG_FILE).write_text(config_text)
                 if table is not None:
-                    pq.write_table(table, tmp / TIMESERIES_FILE, **PARQUET_OPTIONS)
+                    _write_arrow(table, tmp / TIMESERIES_FILE)
                 for done in pending:
                     done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
@@ -513,13 +515,31 @@ PARQUET_OPTIONS: dict[str, Any] = {"use_dictionary": False, "compression": "lz4"
 def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
     """A run's table as arrow columns, named and typed as the frame's (read back by pandas.read_parquet as the
     same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
-    columns = {name: s.to_numpy() for name, s in table.items()} if isinstance(table, pd.DataFrame) else table
-    return pa.Table.from_arrays([pa.array(v) for v in columns.values()], names=list(columns))
+    columns = table if isinstance(table, dict) else {name: s.to_numpy() for name, s in table.items()}  # a DataFrame
+    return pa.Table.from_arrays([_column(v) for v in columns.values()], names=list(columns))
+
+
+def _column(v: np.ndarray) -> pa.Array:
+    """pa.array(v), for a contiguous numeric column as arrow's buffer of it (what pa.array makes of it: no
+    validity bitmap, NaN a value), without pa.array's check of whether v is a pandas object, which imports
+    pandas (0.25 s a worker otherwise never spends)."""
+    if v.ndim == 1 and v.dtype.kind in "fiu" and v.flags.c_contiguous and v.dtype.isnative:
+        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v), [None, pa.py_buffer(v)])
+    return pa.array(v)
 
 
 def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
     """A run's table as parquet, without dictionary pages (its floats are nearly all distinct)."""
-    pq.write_table(_arrow(table), path, **PARQUET_OPTIONS)
+    _write_arrow(_arrow(table), path)
+
+
+def _write_arrow(table: pa.Table, path: Path) -> None:
+    """Encoded in memory, then written in one call: the same bytes as pq.write_table to the path, whose file
+    sink writes every page on its own (half of the write's CPU on this host, 2.5 of 4.7 ms for a 5 s run)."""
+    buf = pa.BufferOutputStream()
+    pq.write_table(table, buf, **PARQUET_OPTIONS)
+    with open(path, "wb") as fh:
+        fh.write(buf.getvalue())
 
 
 def now() -> datetime:

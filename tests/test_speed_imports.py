@@ -1,0 +1,53 @@
+"""Issue 20: what a command imports before it needs it. A sweep's driver (repro.api, the CLI) imports no
+pandas, no MuJoCo or dm_control, no plotting or recording library: the workers preload the simulation, and
+pandas is imported where a table is built (the experiment's summary, a report)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ["pandas", "dm_control", "mujoco", "matplotlib", "rerun", "optuna", "ray"]
+
+
+def _imported_by(code: str) -> dict[str, bool]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable")
+    probe = f"import sys, json\n{code}\nprint(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_api_and_the_cli_import_no_heavy_library():
+    assert not any(_imported_by("import repro.api, repro.cli, repro.store.execute, repro.metrics.summary").values())
+
+
+def test_the_worker_preload_imports_the_simulation():
+    got = _imported_by("import repro.store.execute, repro.sim.episode")
+    assert got["mujoco"] and got["dm_control"]
+    assert not got["pandas"]  # a run's tables are written and summarised from arrays
+
+
+def test_the_column_layout_s_joint_names_are_the_robot_s():
+    from repro.model.robot import JOINT_NAMES
+    from repro.sim import timeseries
+
+    assert timeseries.JOINT_NAMES == JOINT_NAMES
+
+
+def test_a_worker_runs_without_pandas(tmp_path):
+    """A whole run in a worker (simulate, summarise, write its folder) with pandas made unimportable."""
+    code = f"""
+import sys
+sys.modules["pandas"] = None
+from repro.config.schema import RunConfig
+from repro.store.execute import execute_run
+cfg = RunConfig.model_validate({{"duration": 0.5, "stats_start": 0.25, "terrain": "uneven"}})
+s = execute_run("mini", cfg.model_dump(mode="json"), {str(tmp_path)!r}, {{}}, None)
+assert s["status"] == "ok", s.get("traceback")
+"""
+    _imported_by(code)
+    assert len(list(tmp_path.glob("mini/*/manifest.json"))) == 1
