@@ -1,5 +1,5 @@
 name: physics-sensitivity
-description: "Issue 16: is it the controller or the simulator? The headline comparison (three controllers, flat and uneven 0.20 m, 10 seeds of nominal randomized conditions) under one-at-a-time changes of MuJoCo's contact and solver settings (A-contact-settings), the integrator, the timestep, the foot's geometry and the engine (PyBullet), against the reference at the defaults"
+description: "Issue 16: is it the controller or the simulator? The headline comparison (three controllers, flat and uneven 0.20 m, 10 seeds of nominal randomized conditions) under one-at-a-time changes of MuJoCo's contact and solver settings (A-contact-settings), the integrator, the timestep, the foot's geometry and the joints' armature, against the reference at the defaults"
 base: {duration: 20.0, randomize: nominal}
 sweep:
   controller.name: [proposed, trajectory, vmc_fixed_swing]
@@ -16,4 +16,4 @@ one_at_a_time:
   physics.integrator: [Euler, RK4]
   physics.timestep: [0.00125, 0.0005]
   robot.foot.shape: [capsule, box]
-  physics.engine: [bullet]                            # the second engine at its own contact defaults (A-bullet)
+  robot.armature: [0.0]                               # no rotor inertia (A-armature; the engine section's model)

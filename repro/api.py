@@ -12,7 +12,7 @@ from rich.text import Text
 
 from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
 from repro.config.files import ConfigError
-from repro.config.schema import ExperimentConfig
+from repro.config.schema import ExperimentConfig, missing_engine
 from repro.store.refresh import refresh_summaries
 from repro.store.execute import (
     ExperimentOutcome,
@@ -91,6 +91,10 @@ def run_experiment(
         store.prepare_experiment(exp.name)
         store.clean_temporaries(exp.name)
     pending, done, damaged = plan_pending(planned, store, force)
+    for engine in sorted({run.config.physics.engine for run in pending}):  # before any run starts or is written
+        if (missing := missing_engine(engine)) is not None:
+            n = sum(run.config.physics.engine == engine for run in pending)
+            raise ConfigError(f"{name}: {n} runs to do with physics.engine '{engine}', which {missing}")
     for d in damaged:
         console.print(Text("redoing damaged run ", style="yellow") + Text(d.line()), highlight=False, soft_wrap=True)
     done, recomputed = refresh_summaries(store.root, done, jobs)  # a metric change re-simulates nothing

@@ -218,27 +218,26 @@ def _register() -> list[Assumption]:
         ),
         Assumption(
             "A-armature", "joint armature (rotor inertia)",
-            "0.01 kg m^2 on every hinge (MuJoCo's dof_armature)",
+            f"{d.robot.armature} kg m^2 on every hinge (MuJoCo's dof_armature; robot.armature)",
             "not given (Webots motors have none unless set)",
-            "A small reflected rotor inertia, usual for geared joint motors, that keeps the swing PD well damped at "
-            "the 2.5 ms timestep. Measured: with 0 the proposed controller and (i) still trot 20 s on flat and "
-            "uneven ground and (ii) still falls (nominal conditions, one run each).",
+            "A small reflected rotor inertia, usual for geared joint motors. It matters under the randomized "
+            "conditions: with 0, nominal runs (no drawn conditions) still trot, but drawn ones fall more often "
+            "(measured in the report: physics-sensitivity's `armature 0.0` case and the engine section's "
+            "MuJoCo-at-armature-0 column).",
         ),
         Assumption(
             "A-bullet", "the second engine (PyBullet, `physics.engine: bullet`)",
             "the run's compiled MuJoCo model as URDF (masses, inertial frames, inertias, joint frames, axes, limits, "
-            "colliding geoms); the same height grid (turned a quarter so that Bullet's cells split along MuJoCo's "
-            "diagonal) and fallback plane; friction: the foot's, ground 1 (Bullet multiplies); armature as a disc "
-            "rotor in the link (inertia a about the hinge, a/2 about the other axes); contact, solver and margins "
-            "Bullet's defaults (rigid contacts, 50 iterations); the same timestep, control rate and gains",
+            "colliding geoms as implicit shapes); the same height grid (turned a quarter so that Bullet's cells "
+            "split along MuJoCo's diagonal) and fallback plane; friction: the foot's, ground 1 (Bullet multiplies); "
+            "no armature (robot.armature must be 0: Bullet has none); contact, solver and margins Bullet's "
+            "defaults (rigid contacts, 50 iterations); the same timestep, control rate and gains",
             "Webots (ODE) only",
             "A second engine tells a property of the controller from one of MuJoCo's soft contacts. Nothing was "
-            "tuned for Bullet: its defaults are its own contact model, as MuJoCo's are MuJoCo's. The rotor adds a to its "
-            "hinge's mass-matrix diagonal as MuJoCo's armature does, but riding on its link it also adds to the "
-            "ancestors' rotations: the knee's 0.01 to the hip's diagonal (0.76 kg m^2) and to the hip-knee coupling "
-            "(tests/test_bullet.py), a/2 per link to the trunk's roll and yaw (8 x 0.005 on a roll inertia of 1.33). Bullet's contacts are rigid where MuJoCo's are soft: the largest foot force of a 20 s nominal "
-            "flat trot is 3.7 kN on Bullet against 2.7 kN on MuJoCo for (i), 0.54 against 0.53 kN for the proposed "
-            "controller (one run each).",
+            "tuned for Bullet: its defaults are its own contact model, as MuJoCo's are MuJoCo's. Without armature "
+            "the two models' mass matrices agree to 1e-15 (tests/test_bullet.py), so the engine section compares "
+            "Bullet with MuJoCo at armature 0 and shows the claims table's armature beside them. Bullet's contacts "
+            "are rigid where MuJoCo's are soft: a landing's force peaks are several times MuJoCo's (README).",
         ),
         Assumption(
             "A-dispersion", "randomized conditions of a seed (`randomize: nominal`)",

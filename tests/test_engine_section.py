@@ -30,18 +30,35 @@ def _runs(ii_falls: bool) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _engines(mujoco: pd.DataFrame, bullet: pd.DataFrame) -> pd.DataFrame:
+    return pd.concat([mujoco.assign(**{"axis_physics.engine": "mujoco"}), bullet.assign(**{"axis_physics.engine": "bullet"})])
+
+
 def test_verdicts_side_by_side_on_known_runs():
-    data = RunsData(Path("."), {"controller-comparison": _runs(ii_falls=True), ENGINE_EXPERIMENT: _runs(ii_falls=False)})
+    # (ii) falls always in the claims table and on MuJoCo without armature, never on PyBullet
+    data = RunsData(Path("."), {"controller-comparison": _runs(ii_falls=True),
+                                ENGINE_EXPERIMENT: _engines(_runs(ii_falls=True), _runs(ii_falls=False))})  # fmt: skip
     sec = engine_comparison(data)
     table = sec.table[0].drop_duplicates("claim").set_index("claim")
-    across = table.across_engines.to_dict()
+    across, armature = table.across_engines.to_dict(), table.with_armature.to_dict()
     assert across["flat-speed-vs-i"] == "robust"  # 0.36 against 0.27 m/s on both
     assert across["flat-speed-vs-ii"] == "engine-dependent"  # (ii) has no speed where it always falls
     assert across["flat-roll-vs-i"] == "untestable"  # no roll difference, wide interval: inconclusive on both
+    assert armature["flat-speed-vs-ii"] == "untestable" and armature["flat-speed-vs-i"] == "robust"
     assert "flat-speed-vs-ii (inconclusive on MuJoCo, supported on PyBullet)" in sec.finding
+    assert "Removing the armature alone (MuJoCo) changes: nothing" in sec.finding
     assert sec.figure is not None and sec.figure.fig is not None
 
 
+def test_the_armature_case_is_told_apart():
+    data = RunsData(Path("."), {"controller-comparison": _runs(ii_falls=False),
+                                ENGINE_EXPERIMENT: _engines(_runs(ii_falls=True), _runs(ii_falls=True))})  # fmt: skip
+    table = engine_comparison(data).table[0].drop_duplicates("claim").set_index("claim")
+    assert table.with_armature["flat-speed-vs-ii"] == "armature-dependent"
+    assert table.across_engines["flat-speed-vs-ii"] == "untestable"
+
+
 def test_no_section_without_both_engines():
-    data = RunsData(Path("."), {"controller-comparison": _runs(ii_falls=True)})
+    data = RunsData(Path("."), {"controller-comparison": _runs(ii_falls=True),
+                                ENGINE_EXPERIMENT: _runs(ii_falls=True).assign(**{"axis_physics.engine": "mujoco"})})
     assert engine_comparison(data).table is None

@@ -295,4 +295,4 @@ def test_a_second_engine_is_named_in_the_recording_name() -> None:
     from repro.config.schema import RunConfig
 
     assert "bullet" not in rec.recording_name(RunConfig(), "flat-trot")
-    assert " · seed 0 · bullet · flat-trot" in rec.recording_name(RunConfig.model_validate({"physics": {"engine": "bullet"}}), "flat-trot")
+    assert " · seed 0 · bullet · flat-trot" in rec.recording_name(RunConfig.model_validate({"physics": {"engine": "bullet"}, "robot": {"armature": 0.0}}), "flat-trot")

@@ -1,7 +1,7 @@
 """Issue 20: the speed work changes no result. Golden values of 17 runs made at d1b3001 (before it):
 fallen, pushed (sagittal, lateral, 0-80 N s), uneven, latency, cylinder-foot runs through `execute_run`,
 the worker's function: every summary metric, a hash of every column of timeseries.parquet and
-contacts.parquet, their schemas and config.yaml's text must be the same, bit for bit.
+contacts.parquet, their schemas and config.yaml's content (but the fields added since, at their defaults) must be the same, bit for bit.
 
 The fixture is written by this file run as a script on the tree to compare against:
 `PYTHONPATH=TREE python tests/test_speed_identity.py tests/data/speed_golden.json` (the configs are
@@ -40,7 +40,23 @@ def run_values(experiment: str, cfg_json: dict, axes: dict, root: Path) -> dict:
         tables[name] = {"schema": str(t.schema.remove_metadata()),
                         "cols": {c: _sha(t.column(c).to_numpy().tobytes()) for c in t.column_names}}  # fmt: skip
     return {"status": s["status"], "fall_time_s": s["fall_time_s"], "metrics": {k: s[k] for k in METRICS},
-            "tables": tables, "config_yaml": _sha((folder / "config.yaml").read_bytes())}  # fmt: skip
+            "tables": tables, "config_yaml": _config_sha(folder / "config.yaml")}  # fmt: skip
+
+
+# Config fields added after the fixture's tree, at their defaults (issue 16): not a change of the run.
+ADDED_FIELDS = (("physics", "engine", "mujoco"), ("robot", "armature", 0.01))
+
+
+def _config_sha(path: Path) -> str:
+    """config.yaml's content without the fields added since the fixture was made (each at its default)."""
+    import yaml
+
+    cfg = yaml.safe_load(path.read_text())
+    for section, key, default in ADDED_FIELDS:
+        if key in cfg.get(section, {}):
+            assert cfg[section][key] == default, (section, key, cfg[section][key])
+            del cfg[section][key]
+    return _sha(json.dumps(cfg, sort_keys=True).encode())
 
 
 def make_fixture(path: Path) -> None:

@@ -127,6 +127,7 @@ class RobotConfig(Strict):
     balance_angle_deg: float = Field(30.0, ge=0, lt=90, description="theta_h: +front, -hind")
     leg_radius: PosFloat = 0.025
     torque_limit: PosFloat = Field(400.0, description="per joint [N m]")
+    armature: float = Field(0.01, ge=0, le=1.0, description="rotor inertia on every hinge [kg m^2] (A-armature)")
     foot: FootConfig = FootConfig()
 
     @model_validator(mode="after")
@@ -134,6 +135,20 @@ class RobotConfig(Strict):
         if self.hip_height >= self.thigh_length + self.shin_length:
             raise ValueError("hip_height must be shorter than thigh_length + shin_length (leg cannot reach)")
         return self
+
+
+# Engines beside MuJoCo: the module each needs and the extra that installs it (repro.sim.engines).
+ENGINE_PACKAGES: dict[str, tuple[str, str]] = {"bullet": ("pybullet", "bullet")}
+
+
+def missing_engine(engine: str) -> str | None:
+    """'needs pybullet: pip install ...' if `engine` cannot run here, else None (nothing is imported)."""
+    import importlib.util
+
+    if engine in ENGINE_PACKAGES and importlib.util.find_spec(ENGINE_PACKAGES[engine][0]) is None:
+        module, extra = ENGINE_PACKAGES[engine]
+        return f"needs {module}: pip install -e '.[{extra}]'"
+    return None
 
 
 # Settings of MuJoCo's integrator, contacts and solver, which another engine does not have.
@@ -515,6 +530,9 @@ class RunConfig(Strict):
             raise ValueError(f"conditions.latency_s {self.conditions.latency_s} is longer than a control period")
         if self.stats_start >= self.duration:
             raise ValueError(f"stats_start {self.stats_start} must be before duration {self.duration}")
+        if self.physics.engine == "bullet" and self.robot.armature != 0:
+            raise ValueError(f"robot.armature {self.robot.armature}: Bullet has no joint armature; "
+                             "engine 'bullet' needs robot.armature: 0 (A-bullet)")
         return self
 
     @property

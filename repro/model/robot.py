@@ -43,7 +43,7 @@ def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
     root = mjcf.RootElement(model="quadruped")
     root.default.geom.contype = 0
     root.default.geom.conaffinity = 0
-    root.default.joint.armature = 0.01
+    root.default.joint.armature = cfg.armature  # A-armature
     root.asset.add("material", name="trunk_mat", rgba=[0.25, 0.35, 0.6, 1])
     root.asset.add("material", name="leg_mat", rgba=[0.75, 0.55, 0.25, 1])
     root.asset.add("material", name="foot_mat", rgba=[0.15, 0.15, 0.15, 1])

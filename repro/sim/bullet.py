@@ -12,10 +12,11 @@ disabled in that model), and the contact sensors' slots are filled from Bullet's
 MuJoCo sensor's layout. So the controllers, the fall test, the timeseries and the metrics read the same
 arrays from either engine.
 
-What differs, measured and registered (A-bullet): Bullet has no joint armature (MuJoCo's 0.01 kg m^2 per
-joint is modelled as a geared rotor link, below); friction is combined as a product (the ground's is set
+What differs, registered (A-bullet): Bullet has no joint armature, so a Bullet run needs robot.armature 0
+(without it the two mass matrices agree to 1e-15); friction is combined as a product (the ground's is set
 to 1, so a contact gets the foot's, which is MuJoCo's max of the pair as both sides are equal); contact
-softness, solver and margins are Bullet's defaults (`BULLET_SETTINGS`).
+softness, solver and margins are Bullet's defaults (`BULLET_SETTINGS`); the first row has no contacts
+(Bullet finds and solves them in its first step, MuJoCo's mj_forward already at the initial state).
 """
 
 from __future__ import annotations
@@ -103,33 +104,13 @@ def _geometry(m: mujoco.MjModel, g: int) -> str:
     raise ValueError(f"geom '{m.geom(g).name}': type {mujoco.mjtGeom(kind).name} has no Bullet shape here")
 
 
-def _link_inertia(m: mujoco.MjModel, b: int, armature: float) -> np.ndarray:
-    """The body's principal inertia, with the hinge's armature as a rotor spinning with the link.
-
-    Bullet has no armature. A disc rotor of inertia `armature` about the hinge axis (half of it about the
-    two other axes: a rigid body's inertia must satisfy the triangle inequality) adds the armature to its
-    hinge's diagonal of the mass matrix, as MuJoCo's does; riding on its link, it also adds to the ancestors'
-    rotations (the knee's rotor to the hip's diagonal and the hip-knee coupling; tests/test_bullet.py),
-    which MuJoCo's does not (A-bullet)."""
-    inertia = m.body_inertia[b].copy()
-    if armature:
-        axis = np.zeros(3)
-        mujoco.mju_rotVecQuat(axis, m.jnt_axis[m.body_jntadr[b]], _conj(m.body_iquat[b]))  # in the inertial frame
-        k = int(np.argmax(np.abs(axis)))
-        if abs(abs(axis[k]) - 1.0) > 1e-9:
-            raise ValueError(f"body '{m.body(b).name}': the hinge axis is not a principal axis of its inertia")
-        inertia += 0.5 * armature
-        inertia[k] += 0.5 * armature
-    return inertia
-
-
 def robot_urdf(m: mujoco.MjModel, lay: "_Layout") -> str:
     """The robot of compiled model m as URDF: the trunk as the base link, one link per hinge body, with
     MuJoCo's masses, inertial frames, principal inertias, joint frames, axes and limits, and the colliding
     geoms as collision shapes in their frames."""
 
-    def link(name: str, b: int, armature: float) -> str:
-        i = _link_inertia(m, b, armature)
+    def link(name: str, b: int) -> str:
+        i = m.body_inertia[b]
         g = _colliding_geom(m, b)
         coll = (f'<collision><origin xyz="{_xyz(m.geom_pos[g])}" rpy="{_rpy(m.geom_quat[g])}"/>'
                 f"<geometry>{_geometry(m, g)}</geometry></collision>") if g >= 0 else ""  # fmt: skip
@@ -138,10 +119,10 @@ def robot_urdf(m: mujoco.MjModel, lay: "_Layout") -> str:
                 f'ixy="0" ixz="0" iyz="0"/></inertial>{coll}</link>')  # fmt: skip
 
     names = {lay.trunk: "trunk", **{b: f"link{k}" for k, b in enumerate(lay.link_bodies)}}
-    parts = [link("trunk", lay.trunk, 0.0)]
+    parts = [link("trunk", lay.trunk)]
     for b in lay.link_bodies:
         j = m.body_jntadr[b]
-        parts.append(link(names[b], b, float(m.dof_armature[m.jnt_dofadr[j]])))
+        parts.append(link(names[b], b))
         lo, hi = (m.jnt_range[j] if m.jnt_limited[j] else (-1e9, 1e9))
         parts.append(
             f'<joint name="j{names[b]}" type="revolute"><parent link="{names[m.body_parentid[b]]}"/>'
@@ -173,6 +154,8 @@ def _layout(m: mujoco.MjModel) -> _Layout:
         j = m.body_jntadr[b]
         if m.body_jntnum[b] != 1 or m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE or np.any(m.jnt_pos[j] != 0.0):
             raise ValueError(f"body '{m.body(b).name}': the Bullet model takes one hinge at the body's origin")
+    if np.any(m.dof_armature != 0.0):  # the schema refuses it too (robot.armature)
+        raise ValueError("Bullet has no joint armature: the model needs robot.armature 0")
     feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{ROBOT_PREFIX}{leg}_foot") for leg in LEG_NAMES]
     return _Layout(
         trunk=trunk,
@@ -194,6 +177,14 @@ class BulletEngine:
         self.contact_sensors = np.asarray(contact_sensors)
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # MuJoCo computes kinematics and sensors only
         c = self.client = Client()
+        try:
+            self._build(terrain)
+        except BaseException:
+            c.disconnect()  # a world per run: none left behind in a long-lived worker
+            raise
+
+    def _build(self, terrain: TerrainSurface) -> None:
+        c, m = self.client, self.m
         c.setGravity(*m.opt.gravity.tolist())
         c.setTimeStep(float(m.opt.timestep))
         c.setPhysicsEngineParameter(numSolverIterations=BULLET_SETTINGS["solver_iterations"],
@@ -219,7 +210,8 @@ class BulletEngine:
         with tempfile.TemporaryDirectory(prefix="repro-bullet-") as tmp:  # loadURDF reads a file
             path = Path(tmp) / "quadruped.urdf"
             path.write_text(robot_urdf(m, lay))
-            robot = c.loadURDF(str(path), flags=c.URDF_USE_INERTIA_FROM_FILE)
+            # implicit cylinders: without the flag Bullet would mesh the cylinder foot into a polygon hull
+            robot = c.loadURDF(str(path), flags=c.URDF_USE_INERTIA_FROM_FILE | c.URDF_USE_IMPLICIT_CYLINDER)
         n = len(lay.link_bodies)
         c.changeDynamics(robot, -1, linearDamping=0.0, angularDamping=0.0)  # Bullet's default 0.04 each
         for i in range(n):
@@ -303,11 +295,16 @@ class BulletEngine:
             c.applyExternalForce(self.robot, -1, push[0:3].tolist(), com, c.WORLD_FRAME)
             if push[3:].any():
                 c.applyExternalTorque(self.robot, -1, push[3:].tolist(), c.WORLD_FRAME)
+        # As after mj_step, MjData then holds the new state, and the sensors of the state the step started
+        # from: MuJoCo's kinematic sensors here (contacts disabled in m), Bullet's contacts, which it detects
+        # at the start of the step and solves in it (repro.sim.contacts: t = j dt is step j's start).
+        mujoco.mj_forward(m, d)
         c.stepSimulation()
+        self._read_contacts()
         self._read_state()
         d.time += m.opt.timestep
-        mujoco.mj_forward(m, d)  # kinematics and sensors of the state Bullet reached (no contacts)
-        self._read_contacts()
+        mujoco.mj_checkPos(m, d)  # mj_step's own checks: a bad state raises the warning that ends the run
+        mujoco.mj_checkVel(m, d)
 
     def settings(self) -> dict:
         return {"engine": "bullet", "pybullet": _pybullet_version(), **BULLET_SETTINGS}

@@ -12,12 +12,12 @@ seam are bit-identical to runs without one), and says what it was (`settings`, i
 
 from __future__ import annotations
 
-import importlib.util
 from typing import Any, Callable, Protocol
 
 import mujoco
 import numpy as np
 
+from repro.config.schema import missing_engine
 from repro.model.terrain import TerrainSurface
 
 ENGINES = ("mujoco", "bullet")
@@ -60,8 +60,8 @@ def make_engine(name: str, m: mujoco.MjModel, d: mujoco.MjData, terrain: Terrain
     if name == "mujoco":
         return MuJoCoEngine()
     if name == "bullet":
-        if importlib.util.find_spec("pybullet") is None:  # not imported here: repro.sim.bullet silences its banner
-            raise EngineUnavailable("physics.engine 'bullet' needs pybullet: pip install -e '.[bullet]'")
+        if (missing := missing_engine(name)) is not None:  # pybullet not imported here: repro.sim.bullet silences its banner
+            raise EngineUnavailable(f"physics.engine '{name}' {missing}")
         from repro.sim.bullet import BulletEngine
 
         return BulletEngine(m, d, terrain, contact_sensors)

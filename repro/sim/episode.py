@@ -43,7 +43,7 @@ class EpisodeResult:
     fall_time_s: float | None
     wall_time_s: float  # build + loop + timeseries
     loop_time_s: float  # the control loop alone (controller, readout, recording, physics)
-    physics_time_s: float  # wall time spent inside mj_step
+    physics_time_s: float  # wall time spent inside the engine's step (mj_step on MuJoCo)
     backend: str = "python"  # which control step ran (repro.sim.steppers); results are identical
     backend_reason: str = ""  # why the Python step ran where the C step was not asked against ("" otherwise)
     engine: dict | None = None  # the physics engine and its settings (repro.sim.engines), for provenance.json
@@ -109,47 +109,48 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, backend)
     diverged = step.diverged
     engine = make_engine(cfg.physics.engine, m, d, terrain, physics.ids.contact_sensors)
-    engine.start()
-
-    status, reason, fall_time = "ok", "", None
-    physics_time = 0.0
-    perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
-    loop0 = perf_counter()
-    for k in range(n_steps):
-        if late:
-            previous[:] = ctrl
-        fell = step(k)  # observe, control, set ctrl, record row k, fall test
-        log.n = k + 1
-        if fell:
-            t = k * dt_ctrl
-            status, fall_time = "fell", t
-            reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
-            break
-        if pushes is not None:
-            trunk_force[:] = pushes[k]
-        if late:
-            command[:] = ctrl
-            ctrl[:] = previous
-        t0 = perf_counter()
-        for s in range(substeps):
-            if s == switch:
-                ctrl[:] = command
-            physics_step(m, d)
-            if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
-                inner_rows[k, s] = sensordata
-        physics_time += perf_counter() - t0
-        if late:
-            ctrl[:] = command  # a latency of a whole period: the command acts from the next one
-        if diverged():
-            status = "diverged"
-            bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
-            reason = f"simulation diverged at t={(k + 1) * dt_ctrl:.3f} s ({', '.join(bad) or 'non-finite state'})"
-            break
-        if on_step is not None and k % 200 == 0:
-            on_step(k * dt_ctrl)
-    loop_time = perf_counter() - loop0
-    engine_settings = engine.settings()
-    engine.close()
+    try:  # an engine with a world of its own (Bullet) is closed whatever happens
+        engine.start()
+        status, reason, fall_time = "ok", "", None
+        physics_time = 0.0
+        perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
+        loop0 = perf_counter()
+        for k in range(n_steps):
+            if late:
+                previous[:] = ctrl
+            fell = step(k)  # observe, control, set ctrl, record row k, fall test
+            log.n = k + 1
+            if fell:
+                t = k * dt_ctrl
+                status, fall_time = "fell", t
+                reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
+                break
+            if pushes is not None:
+                trunk_force[:] = pushes[k]
+            if late:
+                command[:] = ctrl
+                ctrl[:] = previous
+            t0 = perf_counter()
+            for s in range(substeps):
+                if s == switch:
+                    ctrl[:] = command
+                physics_step(m, d)
+                if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
+                    inner_rows[k, s] = sensordata
+            physics_time += perf_counter() - t0
+            if late:
+                ctrl[:] = command  # a latency of a whole period: the command acts from the next one
+            if diverged():
+                status = "diverged"
+                bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
+                reason = f"simulation diverged at t={(k + 1) * dt_ctrl:.3f} s ({', '.join(bad) or 'non-finite state'})"
+                break
+            if on_step is not None and k % 200 == 0:
+                on_step(k * dt_ctrl)
+        loop_time = perf_counter() - loop0
+        engine_settings = engine.settings()
+    finally:
+        engine.close()
     clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 

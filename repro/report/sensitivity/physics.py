@@ -44,8 +44,8 @@ def _json(v):
 
 
 def physics_sensitivity(data: RunsData) -> Section:
-    sec = Section("physics-sensitivity", "Does it hold on another contact model or engine? (MuJoCo contact and solver "
-                  "settings, PyBullet)", PHYSICS_EXPERIMENT)
+    sec = Section("physics-sensitivity", "Does it hold on another contact model? (MuJoCo contact and solver settings)",
+                  PHYSICS_EXPERIMENT)
     cases = physics_cases(data)
     if not cases or len(cases[0][1]) == 0:
         return sec
@@ -68,8 +68,8 @@ def physics_sensitivity(data: RunsData) -> Section:
     md = md_table(["setting", "runs"] + ids, body, ["l", "r"] + ["c"] * len(ids))
     sec.table = (pd.DataFrame(rows), md)
     sec.figure = metrics_figure(cases, "fig_sens_physics_sensitivity", "Headline metrics across MuJoCo settings",
-                                "Headline metrics per setting (shaded: the reference, MuJoCo at its defaults; each other "
-                                "column changes one setting, or the engine)")  # fmt: skip
+                                "Headline metrics per MuJoCo setting (shaded: the reference at the defaults; each other "
+                                "column changes one setting)")  # fmt: skip
     by = {k: [c for c in ids if robust.get(c) == k] for k in (ROBUST, SETTING_DEPENDENT, UNTESTABLE, INCOMPLETE)}
     ref_v = {r.id: r.verdict for r in by_case[0][1]}
     detail = []
@@ -83,8 +83,7 @@ def physics_sensitivity(data: RunsData) -> Section:
                    "untestable": float(len(by[UNTESTABLE])), "incomplete": float(len(by[INCOMPLETE]))}
     sec.finding = (f"Of {len(ids)} headline claims, {len(by[ROBUST])} {'keeps' if len(by[ROBUST]) == 1 else 'keep'} a decided verdict at the reference and under "
                    f"all {n_set} one-at-a-time changes of MuJoCo's contact and solver settings, integrator, timestep and "
-                   f"foot geometry{', and on PyBullet' if any(n.startswith('engine') for n in names) else ''} "
-                   f"({', '.join(by[ROBUST]) or 'none'}); untestable (inconclusive at every setting): "
+                   f"foot geometry and armature ({', '.join(by[ROBUST]) or 'none'}); untestable (inconclusive at every setting): "
                    f"{', '.join(by[UNTESTABLE]) or 'none'}; incomplete (a setting without all the reference's runs): "
                    f"{', '.join(by[INCOMPLETE]) or 'none'}; setting-dependent: " + ("; ".join(detail) or "none")
                    + f". Reference: {n_ref} runs ({len(ctrls)} controllers, {', '.join(grounds)}, "
