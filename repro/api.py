@@ -91,7 +91,7 @@ def run_experiment(
         store.prepare_experiment(exp.name)
         store.clean_temporaries(exp.name)
     pending, done, damaged = plan_pending(planned, store, force)
-    for engine in sorted({run.config.physics.engine for run in pending}):  # before any run starts or is written
+    for engine in sorted({run.config.physics.engine for run in pending}):  # before any run starts
         if (missing := missing_engine(engine)) is not None:
             n = sum(run.config.physics.engine == engine for run in pending)
             raise ConfigError(f"{name}: {n} runs to do with physics.engine '{engine}', which {missing}")

@@ -235,9 +235,12 @@ def _register() -> list[Assumption]:
             "Webots (ODE) only",
             "A second engine tells a property of the controller from one of MuJoCo's soft contacts. Nothing was "
             "tuned for Bullet: its defaults are its own contact model, as MuJoCo's are MuJoCo's. Without armature "
-            "the two models' mass matrices agree to 1e-15 (tests/test_bullet.py), so the engine section compares "
-            "Bullet with MuJoCo at armature 0 and shows the claims table's armature beside them. Bullet's contacts "
-            "are rigid where MuJoCo's are soft: a landing's force peaks are several times MuJoCo's (README).",
+            "the joint block of the two models' mass matrices agrees to 1e-15 (tested to 1e-6, tests/test_bullet.py), "
+            "so the engine section compares Bullet with MuJoCo at armature 0 and shows the claims table's armature "
+            "beside them. Bullet's contacts are rigid where MuJoCo's are soft: measured in review (17 Dec), a held "
+            "5 cm drop peaks at 1.5x MuJoCo's total foot force (1,935 against 1,287 N) and a nominal flat trot's "
+            "touchdowns at 1.9x (330 against 174 N). A run's first row has no contacts on Bullet (it finds and "
+            "solves them in its first step; MuJoCo's mj_forward at the initial state).",
         ),
         Assumption(
             "A-dispersion", "randomized conditions of a seed (`randomize: nominal`)",

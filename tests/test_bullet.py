@@ -161,7 +161,7 @@ def test_free_fall_agrees_with_mujoco():
 
 def test_a_held_drop_settles_as_on_mujoco():
     """Dropped 5 cm onto the ground holding the balance pose: both settle standing, within 2.5 mm of each
-    other, each foot carrying a quarter of the weight (the landing's peak forces differ: README)."""
+    other, each foot carrying a quarter of the weight (the landing's peak forces differ: A-bullet)."""
     spec = {"init": {"perturbation_deg": 0.0, "height_offset": 0.05}}
     _, physics, _, engine = _world(spec)
     ref = _reference(spec)
