@@ -21,3 +21,12 @@ def test_missing_pybullet_stops_the_sweep_before_it_starts(monkeypatch, tmp_path
     assert "physics.engine 'bullet'" in lines[0] and "pip install -e '.[bullet]'" in lines[0], lines[0]
     runs = [p for p in out.rglob("*") if p.is_file()] if out.exists() else []
     assert not [p for p in runs if p.name in ("summary.csv", "summary.parquet", "config.yaml")], runs
+
+
+def test_the_schema_names_every_registered_engine():
+    import typing
+
+    from repro.config.schema import PhysicsConfig
+    from repro.sim.engines import ENGINES
+
+    assert typing.get_args(PhysicsConfig.model_fields["engine"].annotation) == tuple(ENGINES)

@@ -76,7 +76,6 @@ class _Layout:
     link_dofs: list[int]  # the hinge's dof address
     link_qpos: list[int]  # the hinge's qpos address
     foot_links: list[int]  # Bullet link index of each leg's foot geom (LEG_NAMES order)
-    foot_geoms: list[int]
 
 
 def _rpy(q_wxyz) -> str:
@@ -163,7 +162,6 @@ def _layout(m: mujoco.MjModel) -> _Layout:
         link_dofs=[int(m.jnt_dofadr[m.body_jntadr[b]]) for b in bodies],
         link_qpos=[int(m.jnt_qposadr[m.body_jntadr[b]]) for b in bodies],
         foot_links=[bodies.index(int(m.geom_bodyid[g])) for g in feet],
-        foot_geoms=feet,
     )
 
 

@@ -20,9 +20,6 @@ import numpy as np
 from repro.config.schema import missing_engine
 from repro.model.terrain import TerrainSurface
 
-ENGINES = ("mujoco", "bullet")
-
-
 class Engine(Protocol):
     name: str
     step: Callable[[mujoco.MjModel, mujoco.MjData], None]
@@ -54,15 +51,21 @@ class EngineUnavailable(RuntimeError):
     """The engine a run names is not installed (one line, names the extra to install)."""
 
 
+def _bullet(m: mujoco.MjModel, d: mujoco.MjData, terrain: TerrainSurface, contact_sensors: np.ndarray) -> Engine:
+    from repro.sim.bullet import BulletEngine  # imported here: pybullet's banner is silenced there
+
+    return BulletEngine(m, d, terrain, contact_sensors)
+
+
+# The engines by the name `physics.engine` takes, each a factory on the run's compiled model and data.
+ENGINES: dict[str, Callable[..., Engine]] = {"mujoco": lambda *_: MuJoCoEngine(), "bullet": _bullet}
+
+
 def make_engine(name: str, m: mujoco.MjModel, d: mujoco.MjData, terrain: TerrainSurface,
                 contact_sensors: np.ndarray) -> Engine:  # fmt: skip
     """The engine `physics.engine` names, on the run's compiled model and data."""
-    if name == "mujoco":
-        return MuJoCoEngine()
-    if name == "bullet":
-        if (missing := missing_engine(name)) is not None:  # pybullet not imported here: repro.sim.bullet silences its banner
-            raise EngineUnavailable(f"physics.engine '{name}' {missing}")
-        from repro.sim.bullet import BulletEngine
-
-        return BulletEngine(m, d, terrain, contact_sensors)
-    raise ValueError(f"physics.engine: unknown engine '{name}' (known: {', '.join(ENGINES)})")
+    if name not in ENGINES:
+        raise ValueError(f"physics.engine: unknown engine '{name}' (known: {', '.join(ENGINES)})")
+    if (missing := missing_engine(name)) is not None:  # checked without importing the engine's package
+        raise EngineUnavailable(f"physics.engine '{name}' {missing}")
+    return ENGINES[name](m, d, terrain, contact_sensors)
