@@ -12,9 +12,8 @@ from dm_control import mjcf
 
 from repro.config.schema import RobotConfig
 from repro.model.kinematics import inverse
-from repro.model.legs import EPS, LEG_NAMES, SIDE
+from repro.model.legs import EPS, JOINT_NAMES, LEG_NAMES, SIDE  # noqa: F401 (JOINT_NAMES: re-exported)
 
-JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
 # Sensors per foot, in sensordata order: the contact sensor (count, force xyz, point xyz), then the
 # foot site's world position, linear velocity and angular velocity (3 each).
 FOOT_SENSORS = ("contact", "foot_framepos", "foot_framelinvel", "foot_frameangvel")

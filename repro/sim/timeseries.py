@@ -15,11 +15,8 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas as pd
 
-from repro.control.gait import LEG_NAMES
+from repro.model.legs import JOINT_NAMES, LEG_NAMES  # no MJCF builder (dm_control): tests/test_speed_imports.py
 
-# repro.model.robot.JOINT_NAMES, spelled here so that the column layout imports no MJCF builder (dm_control):
-# the metrics and a sweep's driver read the layout without simulating (tests/test_speed_imports.py)
-JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEG_NAMES for j in ("hip", "knee"))
 
 TRUNK = [
     "t_s",
