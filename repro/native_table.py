@@ -37,7 +37,7 @@ STRICT_FP = {"msvc": ["/O2", "/fp:precise"], "unix": ["-O2", "-ffp-contract=off"
 
 class Field(NamedTuple):
     name: str
-    ctype: str  # "double", "long", "int", "double*", "int*" (pointers are passed as ints)
+    ctype: str  # "double", "long", "int", "double*", "int*", "void*" (pointers are passed as ints)
     length: int  # 1: a scalar; n: an array of exactly n values
     source: str  # where the Python side takes it from
     default: float | None = None  # policy parameters: the value when that policy is not the one running
@@ -112,6 +112,27 @@ FIELDS: tuple[Field, ...] = (
     Field("ncol", "long", 1, "TerrainSurface.heights.shape[1] (0: flat)"),
 )
 NAMES = frozenset(f.name for f in FIELDS)
+
+# What the episode loop in C (_native.run) reads besides the step's Ctx: the physics steps of a control
+# period as repro/sim/episode.py's Python loop does them, with libmujoco's own functions.
+LOOP_FIELDS: tuple[Field, ...] = (
+    Field("mj_step", "void*", 1, "libmujoco's mj_step (repro.sim.native_loop)"),
+    Field("mj_kinematics", "void*", 1, "libmujoco's mj_kinematics (replaying the log)"),
+    Field("user_error", "void*", 1, "&mju_user_error, libmujoco's error handler"),
+    Field("model", "void*", 1, "MjModel._address"),
+    Field("data", "void*", 1, "MjData._address"),
+    Field("substeps", "long", 1, "physics.substeps"),
+    Field("inner", "long", 1, "ContactLog.inner (substeps - 1)"),
+    Field("switch_at", "long", 1, "the substep at which a late command acts (-1: no latency)"),
+    Field("late", "int", 1, "conditions.latency_steps > 0"),
+    Field("nu", "long", 1, "mjModel.nu"),
+    Field("inner_rows", "double*", 1, "ContactLog.buffer (n_rows x inner x nsensor)"),
+    Field("pushes", "double*", 1, "conditions.push_forces (n_rows x 3); 0: no pushes"),
+    Field("trunk_force", "double*", 1, "mjData.xfrc_applied[trunk, 0:3]"),
+)
+LOOP_NAMES = frozenset(f.name for f in LOOP_FIELDS)
+MAX_NU = 16  # room for the loop's copies of ctrl
+LOOP_CODES = {"LOOP_DONE": 0, "LOOP_FELL": 1, "LOOP_PYTHON": 2, "LOOP_DIVERGED": 3, "LOOP_ERROR": 4}
 POLICY_DEFAULTS = {f.name: (f.default if f.length == 1 else [f.default] * f.length) for f in FIELDS if f.default is not None}
 
 HEADER_NAME = "_native_table.h"
@@ -142,23 +163,28 @@ def _parse(f: Field) -> str:
             f" for (int i = 0; i < {f.length}; i++) {dst}[i] = ({f.ctype})t[i]; }}")  # fmt: skip
 
 
+def _struct(name: str, parser: str, fields: tuple[Field, ...]) -> list[str]:
+    """A struct of the fields and its parser from a dict (get_ptr/get_doubles come from _native.c)."""
+    return ["typedef struct {", *map(_declaration, fields), f"}} {name};", "",
+            f"/* Fill c from the dict d: exactly the table's names. */",
+            f"static int {parser}(PyObject *d, {name} *c) {{",
+            f"    if (PyDict_Size(d) != {len(fields)}) {{",
+            f'        PyErr_Format(PyExc_ValueError, "native {name}: %zd parameters given, the table has {len(fields)}",'
+            " PyDict_Size(d));",
+            "        return -1;", "    }", *map(_parse, fields), "    return 0;", "}", ""]  # fmt: skip
+
+
 def header() -> str:
-    """The generated C header: constants, codes, the Ctx struct, parse_params(dict, Ctx*)."""
+    """The generated C header: constants, codes, the Ctx and Loop structs and their parsers."""
     lines = ["/* Generated from repro/native_table.py at build time: do not edit. */",
              "#ifndef REPRO_NATIVE_TABLE_H", "#define REPRO_NATIVE_TABLE_H", ""]  # fmt: skip
     lines += [f"#define {k} {_c_literal(v)}" for k, v in CONSTANTS.items()]
     lines.append(f"static const double EPS[4] = {{{', '.join(_c_literal(e) for e in EPS)}}};")
     lines.append(f"#define MAX_UNSTABLE {MAX_UNSTABLE}")
-    lines.append(f"#define N_FIELDS {len(FIELDS)}")
-    for table in (STEP_CODES, SWING_KINDS, STANCE_KINDS):
+    lines.append(f"#define MAX_NU {MAX_NU}")
+    for table in (STEP_CODES, SWING_KINDS, STANCE_KINDS, LOOP_CODES):
         lines.append("enum { " + ", ".join(f"{k} = {v}" for k, v in table.items()) + " };")
-    lines += ["", "typedef struct {", *map(_declaration, FIELDS), "} Ctx;", ""]
-    lines += ["/* Fill c from the dict d: exactly the table's names (get_ptr/get_doubles come from _native.c). */",
-              "static int parse_params(PyObject *d, Ctx *c) {",
-              "    if (PyDict_Size(d) != N_FIELDS) {",
-              '        PyErr_Format(PyExc_ValueError, "native controller: %zd parameters given, the table has %d",'
-              " PyDict_Size(d), N_FIELDS);",
-              "        return -1;", "    }", *map(_parse, FIELDS), "    return 0;", "}", "", "#endif", ""]  # fmt: skip
+    lines += ["", *_struct("Ctx", "parse_params", FIELDS), *_struct("Loop", "parse_loop", LOOP_FIELDS), "#endif", ""]
     return "\n".join(lines)
 
 

@@ -29,10 +29,13 @@ def _both(cfg: dict):
 
 
 def _assert_same(a, b) -> None:
+    """The Python step in the Python loop against the C step in the C loop (repro.sim.native_loop)."""
     assert (a.backend, b.backend) == ("python", "native")
     assert (a.status, a.reason, a.fall_time_s) == (b.status, b.reason, b.fall_time_s)
     assert a.timeseries.shape == b.timeseries.shape
     assert a.timeseries.equals(b.timeseries)  # exact: equal floats, NaN where NaN
+    assert a.contacts.shape == b.contacts.shape and a.contacts.equals(b.contacts)  # every physics step
+    assert b.physics_time_s > 0 and b.loop_time_s >= b.physics_time_s
 
 
 @pytest.mark.parametrize("terrain", ["flat", "uneven"])
@@ -78,3 +81,47 @@ def test_an_unknown_backend_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("REPRO_BACKEND", "fortran")
     with pytest.raises(ValueError, match="REPRO_BACKEND='fortran'"):
         run_episode(RunConfig.model_validate(SHORT))
+
+
+@pytest.mark.parametrize("conditions", [{"latency_s": 0.0025}, {"latency_s": 0.005},
+                                        {"pushes": [{"time_s": 0.6, "duration_s": 0.1, "impulse_x_ns": -2.0, "impulse_y_ns": 8.0}]},
+                                        {"friction_scale": 0.7, "trunk_mass_scale": 1.1, "latency_s": 0.0025}])  # fmt: skip
+def test_drawn_conditions_are_bit_identical_in_the_c_loop(conditions):
+    """Latency of one physics step and of a whole (2-step) period, a push, drawn physics."""
+    a, b = _both({"conditions": conditions})
+    _assert_same(a, b)
+
+
+def test_progress_reports_come_at_the_same_steps():
+    seen = {"python": [], "native": []}
+    cfg = RunConfig.model_validate({"duration": 2.5})
+    for backend, times in seen.items():
+        run_episode(cfg, on_step=times.append, backend=backend)
+    assert seen["python"] == seen["native"] == [0.0, 1.0, 2.0]  # every 200 control steps (200 Hz)
+
+
+def test_a_mujoco_error_in_the_c_loop_raises_as_the_bindings_do(monkeypatch):
+    """mju_error inside mj_step (an integrator MuJoCo does not know): mujoco.FatalError with MuJoCo's
+    message on both loops, and libmujoco's error handler is left as it was."""
+    import ctypes
+
+    import mujoco
+
+    from repro.sim import episode
+    from repro.sim.native_loop import mujoco_functions
+
+    handler = ctypes.c_void_p.from_address(mujoco_functions()[0]["user_error"])
+    before = handler.value
+    build = episode.episode_physics
+
+    def broken(cfg):
+        physics, terrain = build(cfg)
+        physics.model.ptr.opt.integrator = 17
+        return physics, terrain
+
+    monkeypatch.setattr(episode, "episode_physics", broken)
+    cfg = RunConfig.model_validate(SHORT)
+    for backend in ("python", "native"):
+        with pytest.raises(mujoco.FatalError, match="mj_step: invalid integrator"):
+            run_episode(cfg, backend=backend)
+    assert handler.value == before

@@ -16,11 +16,18 @@
  *
  * step(ctx, k) returns STEP_OK, STEP_FELL, or STEP_PYTHON (the stance solve needs the least-squares
  * fallback of vmc.foot_forces: not two stance feet, or a singular Q) *before* changing any state.
+ *
+ * run(ctx, loop, k0, k1) is the episode loop of repro/sim/episode.py for control steps k0..k1-1, in
+ * the same order (control step, pushes, latency, the period's physics steps with libmujoco's own mj_step,
+ * the inner steps' sensors, the divergence test); replay(...) is timeseries_arrays' mj_kinematics
+ * replay of the log. Why: the Python loop around mj_step cost ~10 % of a 20 s episode's time.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <setjmp.h>
 #include <string.h>
+#include <time.h>
 
 #ifndef NATIVE_SOURCE_HASH
 #error "build with setup.py: it generates _native_table.h and defines NATIVE_SOURCE_HASH"
@@ -389,13 +396,169 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     return PyLong_FromLong(control_step(c, k));
 }
 
-/* diverged(ctx): an unstable-simulation warning has been raised, or the trunk height is not finite. */
+/* an unstable-simulation warning has been raised, or the trunk height is not finite */
+static int is_diverged(const Ctx *c) {
+    int bad = !isfinite(c->qpos[2]);
+    for (int i = 0; i < c->n_unstable; i++) bad |= c->warning_number[c->unstable[i] * c->warning_stride] > 0;
+    return bad;
+}
+
+/* diverged(ctx): is_diverged */
 static PyObject *diverged(PyObject *self, PyObject *capsule) {
     Ctx *c = PyCapsule_GetPointer(capsule, CAPSULE);
     if (c == NULL) return NULL;
-    int bad = !isfinite(c->qpos[2]);
-    for (int i = 0; i < c->n_unstable; i++) bad |= c->warning_number[c->unstable[i] * c->warning_stride] > 0;
-    return PyBool_FromLong(bad);
+    return PyBool_FromLong(is_diverged(c));
+}
+
+/* ---- the episode loop ---------------------------------------------------------------------- */
+
+static const char *LOOP_CAPSULE = "repro.control._native.Loop";
+
+typedef void (*MjFunction)(const void *m, void *d); /* mj_step, mj_kinematics */
+typedef void (*ErrorHandler)(const char *);
+
+typedef struct {
+    Loop p;         /* the table's fields (native_table.LOOP_FIELDS) */
+    long k;         /* the control step the loop is at */
+    double physics; /* seconds inside the physics steps, as the Python loop's perf_counter measures them */
+} LoopState;
+
+static void loop_free(PyObject *capsule) { PyMem_Free(PyCapsule_GetPointer(capsule, LOOP_CAPSULE)); }
+
+static MjFunction mj_function(void *address) {
+    MjFunction f;
+    memcpy(&f, &address, sizeof f); /* an object pointer to a function pointer, as POSIX dlsym allows */
+    return f;
+}
+
+/* An mju_error inside libmujoco (MuJoCo's handler must not return) comes back here by longjmp, with
+ * its message: the call that raised it returns LOOP_ERROR and Python raises mujoco.FatalError, as the
+ * bindings do. The handler is installed only around our calls and restored after. */
+static _Thread_local jmp_buf *loop_escape;
+static _Thread_local char loop_message[1024];
+
+static void loop_error(const char *msg) {
+    snprintf(loop_message, sizeof loop_message, "%s", msg);
+    longjmp(*loop_escape, 1);
+}
+
+static double monotonic_seconds(void) { /* time.perf_counter's clock */
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* control steps s->k .. k1-1 of run_episode's loop; returns a LOOP_ code with s->k at the step it ends on */
+static int loop_steps(Ctx *c, LoopState *s, long k1) {
+    Loop *L = &s->p;
+    MjFunction mj_step = mj_function(L->mj_step);
+    double *ctrl = c->ctrl, previous[MAX_NU], command[MAX_NU];
+    size_t nu = (size_t)L->nu * sizeof(double), nsd = (size_t)c->nsensor * sizeof(double);
+    for (; s->k < k1; s->k++) {
+        long k = s->k;
+        if (L->late) memcpy(previous, ctrl, nu);
+        int code = control_step(c, k); /* observe, control, set ctrl, record row k, fall test */
+        if (code == STEP_PYTHON) return LOOP_PYTHON; /* nothing changed: Python runs step k */
+        if (code == STEP_FELL) return LOOP_FELL;
+        if (L->pushes != NULL) memcpy(L->trunk_force, L->pushes + 3 * k, 3 * sizeof(double));
+        if (L->late) { memcpy(command, ctrl, nu); memcpy(ctrl, previous, nu); }
+        double t0 = monotonic_seconds();
+        for (long i = 0; i < L->substeps; i++) {
+            if (i == L->switch_at) memcpy(ctrl, command, nu);
+            mj_step(L->model, L->data);
+            if (i < L->inner) memcpy(L->inner_rows + (k * L->inner + i) * c->nsensor, c->sensordata, nsd);
+        }
+        s->physics += monotonic_seconds() - t0;
+        if (L->late) memcpy(ctrl, command, nu); /* a latency of a whole period: the command acts from the next */
+        if (is_diverged(c)) return LOOP_DIVERGED;
+    }
+    return LOOP_DONE;
+}
+
+/* loop_create(params: dict) -> capsule */
+static PyObject *loop_create(PyObject *self, PyObject *params) {
+    if (!PyDict_Check(params)) { PyErr_SetString(PyExc_TypeError, "loop_create() takes a dict"); return NULL; }
+    LoopState *s = PyMem_Calloc(1, sizeof(LoopState));
+    if (s == NULL) return PyErr_NoMemory();
+    int bad = parse_loop(params, &s->p);
+    if (!bad && (s->p.nu < 0 || s->p.nu > MAX_NU)) {
+        PyErr_Format(PyExc_ValueError, "native loop: %ld actuators, at most %d", s->p.nu, MAX_NU);
+        bad = 1;
+    }
+    if (!bad && (s->p.mj_step == NULL || s->p.mj_kinematics == NULL || s->p.user_error == NULL ||
+                 s->p.model == NULL || s->p.data == NULL)) {
+        PyErr_SetString(PyExc_ValueError, "native loop: a MuJoCo function, the model or the data is missing");
+        bad = 1;
+    }
+    if (bad) { PyMem_Free(s); return NULL; }
+    PyObject *capsule = PyCapsule_New(s, LOOP_CAPSULE, loop_free);
+    if (capsule == NULL) PyMem_Free(s);
+    return capsule;
+}
+
+/* run(ctx, loop, k0, k1) -> (k, code, physics seconds of this call, error message or None) */
+static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) { PyErr_SetString(PyExc_TypeError, "run(ctx, loop, k0, k1)"); return NULL; }
+    Ctx *c = PyCapsule_GetPointer(args[0], CAPSULE);
+    LoopState *s = c ? PyCapsule_GetPointer(args[1], LOOP_CAPSULE) : NULL;
+    if (s == NULL) return NULL;
+    long k0 = PyLong_AsLong(args[2]), k1 = PyLong_AsLong(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    if (k0 < 0 || k1 > c->n_rows || k0 > k1) {
+        PyErr_Format(PyExc_IndexError, "steps %ld..%ld outside the log's %ld rows", k0, k1, c->n_rows);
+        return NULL;
+    }
+    ErrorHandler *handler = (ErrorHandler *)s->p.user_error, saved = *handler;
+    jmp_buf escape, *outer = loop_escape;
+    s->k = k0;
+    s->physics = 0.0;
+    int code;
+    loop_escape = &escape;
+    *handler = loop_error;
+    if (setjmp(escape) == 0) code = loop_steps(c, s, k1);
+    else code = LOOP_ERROR;
+    *handler = saved;
+    loop_escape = outer;
+    if (code == LOOP_ERROR) return Py_BuildValue("(lids)", s->k, code, s->physics, loop_message);
+    return Py_BuildValue("(lidO)", s->k, code, s->physics, Py_None);
+}
+
+/* replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error message or None:
+ * for each of the log's first n rows, its qpos into `data`, mj_kinematics, then every site's position
+ * into sites (n x nsite x 3) and the 9 doubles at xmat into frames (n x 9). */
+static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) { PyErr_SetString(PyExc_TypeError, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames)"); return NULL; }
+    Ctx *c = PyCapsule_GetPointer(args[0], CAPSULE);
+    LoopState *s = c ? PyCapsule_GetPointer(args[1], LOOP_CAPSULE) : NULL;
+    if (s == NULL) return NULL;
+    long n = PyLong_AsLong(args[2]), nsite = PyLong_AsLong(args[6]);
+    void *data = PyLong_AsVoidPtr(args[3]);
+    double *qpos = PyLong_AsVoidPtr(args[4]), *site_xpos = PyLong_AsVoidPtr(args[5]), *xmat = PyLong_AsVoidPtr(args[7]);
+    double *sites = PyLong_AsVoidPtr(args[8]), *frames = PyLong_AsVoidPtr(args[9]);
+    if (PyErr_Occurred()) return NULL;
+    if (n < 0 || n > c->n_rows || nsite < 0) { PyErr_Format(PyExc_IndexError, "replay of %ld rows, the log has %ld", n, c->n_rows); return NULL; }
+    if (!data || !qpos || !site_xpos || !xmat || (n && (!sites || !frames))) {
+        PyErr_SetString(PyExc_ValueError, "replay: a null pointer");
+        return NULL;
+    }
+    MjFunction kinematics = mj_function(s->p.mj_kinematics);
+    ErrorHandler *handler = (ErrorHandler *)s->p.user_error, saved = *handler;
+    jmp_buf escape, *outer = loop_escape;
+    int failed = 0;
+    loop_escape = &escape;
+    *handler = loop_error;
+    if (setjmp(escape) == 0) {
+        for (long k = 0; k < n; k++) {
+            memcpy(qpos, c->log + k * c->row, (size_t)c->nq * sizeof(double));
+            kinematics(s->p.model, data);
+            memcpy(sites + k * nsite * 3, site_xpos, (size_t)nsite * 3 * sizeof(double));
+            memcpy(frames + k * 9, xmat, 9 * sizeof(double));
+        }
+    } else failed = 1;
+    *handler = saved;
+    loop_escape = outer;
+    if (failed) return PyUnicode_FromString(loop_message);
+    Py_RETURN_NONE;
 }
 
 /* ---- the kernels one by one, for the differential tests ------------------------------------ */
@@ -509,6 +672,9 @@ static PyMethodDef METHODS[] = {
     {"create", create, METH_O, "create(params: dict) -> context capsule"},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL, "step(ctx, k) -> 0 ok, 1 fell, 2 needs the Python step"},
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
+    {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
+    {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},
+    {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error"},
     KERNEL_ENTRY(mod1, "x % 1.0"),
     KERNEL_ENTRY(quat_to_rpy, "physics.quat_to_rpy"),
     KERNEL_ENTRY(forward, "kinematics.forward"),

@@ -28,6 +28,7 @@ from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
 from repro.sim.engines import make_engine
+from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop, mujoco_functions
 from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import FrameOf, StepLog, timeseries_arrays
@@ -109,44 +110,67 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     step = make_step(cfg, physics, terrain, make_controller(cfg), rng, log, backend)
     diverged = step.diverged
     engine = make_engine(cfg.physics.engine, m, d, terrain, physics.ids.contact_sensors)
+    # the C loop where the C step runs on MuJoCo (repro.sim.native_loop); this file's loop is its reference
+    native = None
+    if step.backend == "native" and cfg.physics.engine == "mujoco" and mujoco_functions()[0] is not None:
+        native = NativeLoop(step, m, d, substeps, inner_rows, inner, switch, late, pushes, trunk_force)
+    physics_time = 0.0
+    perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
+
+    def period(k: int) -> int:
+        """Control period k in Python: DONE, FELL (at its control step) or DIVERGED (after its physics)."""
+        nonlocal physics_time
+        if late:
+            previous[:] = ctrl
+        if step(k):  # observe, control, set ctrl, record row k, fall test
+            return FELL
+        if pushes is not None:
+            trunk_force[:] = pushes[k]
+        if late:
+            command[:] = ctrl
+            ctrl[:] = previous
+        t0 = perf_counter()
+        for s in range(substeps):
+            if s == switch:
+                ctrl[:] = command
+            physics_step(m, d)
+            if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
+                inner_rows[k, s] = sensordata
+        physics_time += perf_counter() - t0
+        if late:
+            ctrl[:] = command  # a latency of a whole period: the command acts from the next one
+        return DIVERGED if diverged() else DONE
+
     try:  # an engine with a world of its own (Bullet) is closed whatever happens
         engine.start()
-        status, reason, fall_time = "ok", "", None
-        physics_time = 0.0
-        perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
         loop0 = perf_counter()
-        for k in range(n_steps):
-            if late:
-                previous[:] = ctrl
-            fell = step(k)  # observe, control, set ctrl, record row k, fall test
-            log.n = k + 1
-            if fell:
-                t = k * dt_ctrl
-                status, fall_time = "fell", t
-                reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k, : m.nq].tolist())})"
-                break
-            if pushes is not None:
-                trunk_force[:] = pushes[k]
-            if late:
-                command[:] = ctrl
-                ctrl[:] = previous
-            t0 = perf_counter()
-            for s in range(substeps):
-                if s == switch:
-                    ctrl[:] = command
-                physics_step(m, d)
-                if s < inner:  # all but the period's last physics step: their sensors for contacts.parquet
-                    inner_rows[k, s] = sensordata
-            physics_time += perf_counter() - t0
-            if late:
-                ctrl[:] = command  # a latency of a whole period: the command acts from the next one
-            if diverged():
-                status = "diverged"
-                bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
-                reason = f"simulation diverged at t={(k + 1) * dt_ctrl:.3f} s ({', '.join(bad) or 'non-finite state'})"
-                break
-            if on_step is not None and k % 200 == 0:
+        k, code = 0, DONE
+        while k < n_steps and code == DONE:
+            if native is not None:  # up to the next progress report (every 200 steps), or to the end
+                end = n_steps if on_step is None else min(n_steps, (k + 199) // 200 * 200 + 1)
+                k, code, seconds = native.run(k, end)
+                physics_time += seconds
+                if code == DONE:
+                    if on_step is not None and (k - 1) % 200 == 0:
+                        on_step((k - 1) * dt_ctrl)
+                    continue
+                if code == PYTHON:  # the C step hands this one to the Python step
+                    code = period(k)
+            else:
+                code = period(k)
+            if code == DONE and on_step is not None and k % 200 == 0:
                 on_step(k * dt_ctrl)
+            k += 1
+        log.n = k  # rows recorded: a period that fell or diverged recorded its row
+        status, reason, fall_time = "ok", "", None
+        if code == FELL:
+            t = (k - 1) * dt_ctrl
+            status, fall_time = "fell", t
+            reason = f"fell at t={t:.3f} s ({FallTest(cfg, terrain).reason(log.buffer[k - 1, : m.nq].tolist())})"
+        elif code == DIVERGED:
+            status = "diverged"
+            bad = [mujoco.mjtWarning(w).name for w in UNSTABLE if d.warning[w].number > 0]
+            reason = f"simulation diverged at t={k * dt_ctrl:.3f} s ({', '.join(bad) or 'non-finite state'})"
         loop_time = perf_counter() - loop0
         engine_settings = engine.settings()
     finally:
@@ -154,7 +178,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 
-    ts_arrays = timeseries_arrays(log, physics, terrain, cfg)
+    ts_arrays = timeseries_arrays(log, physics, terrain, cfg, native)
     _, _, control_sensordata, _ = log.arrays()
     contact_columns = contact_arrays(
         physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep

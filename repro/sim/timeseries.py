@@ -123,11 +123,12 @@ class FrameOf:
         obj.__dict__[self.slot] = None if isinstance(value, FrameOf) else value  # the default: none given
 
 
-def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarray]:
+def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[str, np.ndarray]:
     """Derive every column of the layout above from the raw log (vectorised, after the episode): one
     contiguous array per column, in COLUMNS order (what the parquet writer takes without conversion).
 
-    Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics.
+    Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics (in C
+    by the episode's `native` loop where it ran: repro.sim.native_loop, the same calls on the same data).
     """
     import mujoco
 
@@ -140,14 +141,16 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg) -> dict[str, np.ndarr
     m = physics.model.ptr
     d = mujoco.MjData(m)
     # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
-    sites = np.empty((n, m.nsite, 3))
-    frames = np.empty((n, 9))
-    state, site_xpos, trunk_xmat, kinematics = d.qpos, d.site_xpos, d.xmat[ids.trunk_body], mujoco.mj_kinematics
-    for k in range(n):
-        state[:] = qpos[k]
-        kinematics(m, d)
-        sites[k] = site_xpos
-        frames[k] = trunk_xmat
+    if native is not None:
+        sites, frames = native.replay(n, d, ids.trunk_body)
+    else:
+        sites, frames = np.empty((n, m.nsite, 3)), np.empty((n, 9))
+        state, site_xpos, trunk_xmat, kinematics = d.qpos, d.site_xpos, d.xmat[ids.trunk_body], mujoco.mj_kinematics
+        for k in range(n):
+            state[:] = qpos[k]
+            kinematics(m, d)
+            sites[k] = site_xpos
+            frames[k] = trunk_xmat
     foot_w = sites[:, ids.foot_sites]
     rot = frames.reshape(n, 3, 3)
     trunk = qpos[:, 0:3]

@@ -1,0 +1,97 @@
+"""The episode loop in C (repro/control/_native.c `run`, `replay`), calling libmujoco's own functions.
+
+The Python loop of repro/sim/episode.py stays the reference; this one runs the same control periods
+in the same order where the C control step runs (backend native) on MuJoCo, and hands a step back to
+Python where the C step does (`LOOP_PYTHON`). It calls `mj_step` and `mj_kinematics` of the library
+the `mujoco` bindings load (the same file, so the same process-wide library), by address.
+
+What the bindings add around a call and this keeps: an `mju_error` raises `mujoco.FatalError` with
+MuJoCo's message (the C side installs an error handler for the length of the call and restores it);
+warnings go through MuJoCo's default handler in both, as with the bindings. What it drops: the
+bindings release the GIL during mj_step; this holds it (a worker runs one episode at a time).
+
+tests/test_native.py runs whole episodes on both loops, bit for bit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from functools import lru_cache
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from repro import native_table as table
+
+DONE, FELL, PYTHON, DIVERGED, ERROR = (table.LOOP_CODES[k] for k in
+                                       ("LOOP_DONE", "LOOP_FELL", "LOOP_PYTHON", "LOOP_DIVERGED", "LOOP_ERROR"))  # fmt: skip
+LIBRARY_PATTERNS = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
+
+
+@lru_cache(maxsize=1)
+def mujoco_functions() -> tuple[dict[str, int] | None, str]:
+    """Addresses of mj_step, mj_kinematics and mju_user_error in the bindings' libmujoco, or None and why not."""
+    folder = os.path.dirname(mujoco.__file__)
+    paths = sorted(p for pattern in LIBRARY_PATTERNS for p in glob.glob(os.path.join(folder, pattern)))
+    if not paths:
+        return None, f"no MuJoCo library beside the bindings in {folder}"
+    try:
+        lib = ctypes.CDLL(paths[0])
+        addresses = {
+            "mj_step": ctypes.cast(lib.mj_step, ctypes.c_void_p).value,
+            "mj_kinematics": ctypes.cast(lib.mj_kinematics, ctypes.c_void_p).value,
+            "user_error": ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mju_user_error")),
+        }
+    except (OSError, AttributeError, ValueError) as exc:
+        return None, f"cannot use {paths[0]}: {exc}"
+    return addresses, ""
+
+
+class NativeLoop:
+    """Control periods k0..k1-1 of one episode in C (see run_episode for what a period does)."""
+
+    def __init__(self, step: Any, m: mujoco.MjModel, d: mujoco.MjData, substeps: int, inner_rows: np.ndarray,
+                 inner: int, switch: int, late: int, pushes: np.ndarray | None, trunk_force: np.ndarray) -> None:  # fmt: skip
+        from repro.sim.steppers import _native
+
+        functions, why = mujoco_functions()
+        assert functions is not None, why
+        assert inner_rows.flags.c_contiguous and inner_rows.dtype == np.float64
+        assert trunk_force.flags.c_contiguous and trunk_force.shape == (3,)
+        if pushes is not None:
+            pushes = np.ascontiguousarray(pushes, dtype=np.float64)
+        self._native, self._ctx, self._m = _native, step.ctx, m
+        self._keep = (step, m, d, inner_rows, pushes, trunk_force)  # the C side holds their addresses
+        params = {
+            **functions, "model": m._address, "data": d._address, "substeps": substeps,
+            "inner": inner, "switch_at": switch, "late": int(bool(late)), "nu": m.nu,
+            "inner_rows": inner_rows.ctypes.data, "pushes": 0 if pushes is None else pushes.ctypes.data,
+            "trunk_force": trunk_force.ctypes.data,
+        }  # fmt: skip
+        if set(params) != table.LOOP_NAMES:
+            raise AssertionError(f"loop parameters differ from native_table.LOOP_FIELDS: {sorted(set(params) ^ table.LOOP_NAMES)}")
+        self._loop = _native.loop_create(params)
+
+    def run(self, k0: int, k1: int) -> tuple[int, int, float]:
+        """(the step it ended at, DONE | FELL | PYTHON | DIVERGED, seconds in the physics steps).
+        DONE ends at k1; the others at the step that fell, diverged, or needs the Python step."""
+        k, code, seconds, error = self._native.run(self._ctx, self._loop, k0, k1)
+        if code == ERROR:
+            raise mujoco.FatalError(error)
+        return k, code, seconds
+
+    def replay(self, log_rows: int, d: mujoco.MjData, site_body: int) -> tuple[np.ndarray, np.ndarray]:
+        """timeseries_arrays' replay: (rows x nsite x 3 site positions, rows x 9 frame of body `site_body`)
+        of each of the log's first rows, through mj_kinematics on `d` (a data of the same model)."""
+        m = self._m
+        sites, frames = np.empty((log_rows, m.nsite, 3)), np.empty((log_rows, 9))
+        xmat = d.xmat[site_body]
+        error = self._native.replay(self._ctx, self._loop, log_rows, d._address, d.qpos.ctypes.data,
+                                    d.site_xpos.ctypes.data, m.nsite, xmat.ctypes.data, sites.ctypes.data,
+                                    frames.ctypes.data)  # fmt: skip
+        if error is not None:
+            raise mujoco.FatalError(error)
+        return sites, frames
