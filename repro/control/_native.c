@@ -561,6 +561,38 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n): TerrainSurface.heights_at
+ * (terrain._triangulated, the array version: its own arithmetic, not height_at's) at n points. */
+static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) { PyErr_SetString(PyExc_TypeError, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"); return NULL; }
+    const double *h = PyLong_AsVoidPtr(args[0]), *x = PyLong_AsVoidPtr(args[6]), *y = PyLong_AsVoidPtr(args[7]);
+    double *out = PyLong_AsVoidPtr(args[8]);
+    long nrow = PyLong_AsLong(args[1]), ncol = PyLong_AsLong(args[2]), n = PyLong_AsLong(args[9]);
+    double size_x = PyFloat_AsDouble(args[3]), size_y = PyFloat_AsDouble(args[4]), plane = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    if (nrow < 2 || ncol < 2 || n < 0 || (n && (!h || !x || !y || !out))) {
+        PyErr_SetString(PyExc_ValueError, "heights: a grid of at least 2 x 2 and non-null arrays");
+        return NULL;
+    }
+    double rx = 0.5 * size_x, ry = 0.5 * size_y;
+    double dx = 2.0 * rx / (double)(ncol - 1), dy = 2.0 * ry / (double)(nrow - 1);
+    double hx = 0.5 * size_x, hy = 0.5 * size_y; /* heights_at's "inside" */
+    for (long i = 0; i < n; i++) {
+        double xi = x[i], yi = y[i];
+        if (!(fabs(xi) <= hx && fabs(yi) <= hy)) { out[i] = plane; continue; } /* outside, or NaN */
+        double fx = (xi + rx) / dx, fy = (yi + ry) / dy; /* np.clip(., 0, n - 1) */
+        fx = fx < 0.0 ? 0.0 : (fx > (double)(ncol - 1) ? (double)(ncol - 1) : fx);
+        fy = fy < 0.0 ? 0.0 : (fy > (double)(nrow - 1) ? (double)(nrow - 1) : fy);
+        long c = (long)floor(fx), r = (long)floor(fy);
+        c = c < 0 ? 0 : (c > ncol - 2 ? ncol - 2 : c);
+        r = r < 0 ? 0 : (r > nrow - 2 ? nrow - 2 : r);
+        double u = fx - (double)c, v = fy - (double)r;
+        double h00 = h[r * ncol + c], h10 = h[r * ncol + c + 1], h01 = h[(r + 1) * ncol + c], h11 = h[(r + 1) * ncol + c + 1];
+        out[i] = u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+    }
+    Py_RETURN_NONE;
+}
+
 /* ---- the kernels one by one, for the differential tests ------------------------------------ */
 
 static int numbers(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t n, const char *name, double *out) {
@@ -672,6 +704,7 @@ static PyMethodDef METHODS[] = {
     {"create", create, METH_O, "create(params: dict) -> context capsule"},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL, "step(ctx, k) -> 0 ok, 1 fell, 2 needs the Python step"},
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
+    {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},
     {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error"},

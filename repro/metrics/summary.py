@@ -130,12 +130,19 @@ class RunData:
         c = self.contacts
         return None if c is None else c.rows(c["t_s"] >= self.cfg.stats_start)
 
+    @cached_property
+    def _contact_phase(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per leg, over contact_window: the scheduled phase and the fraction of stance (stance_rows reads
+        them for every metric that needs them: computed once)."""
+        c, frac = self.contact_window, self.gait.swing_fraction
+        phases = [self.phase(c["t_s"], leg) for leg in range(4)]
+        return [(p, (p - frac) / (1.0 - frac)) for p in phases]
+
     def stance_rows(self, leg: int, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
         """Mask over contact_window: scheduled stance between fractions lo..hi of it, foot in contact."""
-        c, frac = self.contact_window, self.gait.swing_fraction
-        p = self.phase(c["t_s"], leg)
-        s = (p - frac) / (1.0 - frac)
-        return (p >= frac) & (s >= lo) & (s <= hi) & (c[contact_cols("n")[leg]] > 0)
+        p, s = self._contact_phase[leg]
+        frac = self.gait.swing_fraction
+        return (p >= frac) & (s >= lo) & (s <= hi) & (self.contact_window[contact_cols("n")[leg]] > 0)
 
     @cached_property
     def touchdowns(self) -> Touchdowns | None:

@@ -110,9 +110,11 @@ def webots_directions() -> np.ndarray:
 
 
 def _noise(x: np.ndarray, y: np.ndarray, per: int, dirs: np.ndarray, perm: np.ndarray) -> np.ndarray:
+    """At the grid of x (a column, shape (n, 1)) by y (a row, (1, m)), or at points (x, y) of one shape:
+    what depends on one axis is computed on that axis only, the rest element by element, broadcast."""
     int_x = np.floor(x)
     int_y = np.floor(y)
-    total = np.zeros_like(x)
+    total = np.zeros(np.broadcast_shapes(x.shape, y.shape))
     # Per axis and corner offset (0 or 1), what the four corners share: computed once each, the same
     # operations on the same values as per corner, so the same bits.
     axis = {}
@@ -134,7 +136,7 @@ def _noise(x: np.ndarray, y: np.ndarray, per: int, dirs: np.ndarray, perm: np.nd
 
 
 def _fbm(x: np.ndarray, y: np.ndarray, per: int, octs: int, dirs: np.ndarray, perm: np.ndarray) -> np.ndarray:
-    val = np.zeros_like(x)
+    val = np.zeros(np.broadcast_shapes(x.shape, y.shape))
     for o in range(octs):
         f = 2.0**o
         val = val + (0.5**o * _noise(x * f, y * f, int(per * f), dirs, perm))
@@ -166,13 +168,14 @@ def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_ce
     dirs = webots_directions()
     i = np.arange(x_dim - 1, -1, -1, dtype=np.float64)  # for (i = xDimension-1; i >= 0; --i)
     j = np.arange(y_dim, dtype=np.float64)  # for (j = 0; j <= yDimension-1; ++j)
-    ii, jj = np.meshgrid(i, j, indexing="ij")  # i outer, j inner -> ravel() is emission order
-    x = ii / x_dim
-    y = jj / y_dim
+    # i outer, j inner -> ravel() is emission order: x a column, y a row, broadcast to the (i, j) grid
+    # (the values of a meshgrid, element by element, without computing the per-axis terms per point)
+    x = (i / x_dim)[:, None]
+    y = (j / y_dim)[None, :]
     if octaves > 0:
         height = 0.5 * (1.0 + _fbm(x, y, _PERLIN_SIZE, octaves, dirs, perm))
     else:
-        height = np.ones_like(x)
+        height = np.ones((x_dim, y_dim))
     if flat_center:
         height = height * (1.0 - _gaussian2d(x - 0.5, y - 0.5, 1, 0, 0, 0.2, 0.2))
     if flat_bounds:

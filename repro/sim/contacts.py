@@ -62,9 +62,11 @@ def physics_rate_sensordata(control_sensordata: np.ndarray, clog: ContactLog) ->
 
 def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """(..., 3) unit normals of the ground surface under (x, y) (central differences)."""
+    from repro.sim.native_loop import heights_at  # C where built: the same arithmetic as terrain.heights_at
+
     e = SLOPE_STEP_M
-    gx = (terrain.heights_at(x + e, y) - terrain.heights_at(x - e, y)) / (2 * e)
-    gy = (terrain.heights_at(x, y + e) - terrain.heights_at(x, y - e)) / (2 * e)
+    gx = (heights_at(terrain, x + e, y) - heights_at(terrain, x - e, y)) / (2 * e)
+    gy = (heights_at(terrain, x, y + e) - heights_at(terrain, x, y - e)) / (2 * e)
     n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
@@ -82,19 +84,23 @@ def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dic
 
     s = foot_contact_state(sensordata, ids)
     n = len(sensordata)
-    count, force, point = s["count"], s["force"], s["point"]
+    count = s["count"]
     touching = count > 0
-    normal = surface_normals(terrain, point[..., 0], point[..., 1])
-    fn = np.einsum("nli,nli->nl", force, normal)
-    ft = np.linalg.norm(force - fn[..., None] * normal, axis=-1)
+    # the forces, normals and slip of the (row, leg) pairs in contact only: the others are 0, 0 and NaN
+    force, point = s["force"][touching], s["point"][touching]
+    normal = surface_normals(terrain, point[:, 0], point[:, 1])
+    fn_t = np.einsum("ni,ni->n", force, normal)
+    ft_t = np.linalg.norm(force - fn_t[:, None] * normal, axis=-1)
     # velocity of the foot's material point at the contact point: v_site + omega x (p_c - p_site)
-    v_point = s["linvel"] + np.cross(s["angvel"], point - s["site"])
-    v_normal = np.einsum("nli,nli->nl", v_point, normal)
-    slip = np.linalg.norm(v_point - v_normal[..., None] * normal, axis=-1)
-    fn, ft = np.where(touching, fn, 0.0), np.where(touching, ft, 0.0)
-    slip = np.where(touching, slip, np.nan)
-    blocks = [count, fn, ft, s["linvel"][..., 2], slip]
-    data = np.ascontiguousarray(np.column_stack([np.arange(n) * timestep] + blocks).T)
+    v_point = s["linvel"][touching] + np.cross(s["angvel"][touching], point - s["site"][touching])
+    v_normal = np.einsum("ni,ni->n", v_point, normal)
+    fn, ft, slip = np.zeros(count.shape), np.zeros(count.shape), np.full(count.shape, np.nan)
+    fn[touching], ft[touching] = fn_t, ft_t
+    slip[touching] = np.linalg.norm(v_point - v_normal[:, None] * normal, axis=-1)
+    data = np.empty((len(COLUMNS), n))  # (columns, rows): each block written once into its rows
+    data[0] = np.arange(n) * timestep
+    for k, block in enumerate((count, fn, ft, s["linvel"][..., 2], slip)):
+        data[1 + 4 * k : 5 + 4 * k] = block.T
     arrays = dict(zip(COLUMNS, data))
     for col in contact_cols("n"):
         arrays[col] = arrays[col].astype(np.int8)

@@ -95,3 +95,21 @@ class NativeLoop:
         if error is not None:
             raise mujoco.FatalError(error)
         return sites, frames
+
+
+def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """`terrain.heights_at(x, y)`, in C where the extension is built (_native.heights: the same arithmetic
+    as terrain._triangulated, tests/test_native_kernels.py), for the tables' ground heights and normals."""
+    from repro.model.terrain import TerrainSurface
+    from repro.sim.steppers import _native
+
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if (_native is None or terrain.heights is None or x.shape != y.shape
+            or type(terrain).heights_at is not TerrainSurface.heights_at):  # fmt: skip
+        return terrain.heights_at(x, y)
+    x, y = np.ascontiguousarray(x), np.ascontiguousarray(y)
+    h = np.ascontiguousarray(terrain.heights, dtype=np.float64)
+    out = np.empty(x.shape)
+    _native.heights(h.ctypes.data, h.shape[0], h.shape[1], float(terrain.size_x), float(terrain.size_y),
+                    float(terrain.plane_height), x.ctypes.data, y.ctypes.data, out.ctypes.data, x.size)  # fmt: skip
+    return out

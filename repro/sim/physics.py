@@ -135,13 +135,13 @@ def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray
     the robot is its negative."""
     adr = ids.contact_sensors
     found = sensordata[:, adr] > 0
-    force = -np.stack([sensordata[:, adr + k] for k in (1, 2, 3)], axis=-1)
+    force = -_vec(sensordata, adr, 1)
     return found, force
 
 
 def _vec(sensordata: np.ndarray, adr: np.ndarray, first: int = 0) -> np.ndarray:
     """(n, 4, 3): three consecutive sensor values per foot, starting `first` after each address."""
-    return np.stack([sensordata[:, adr + first + k] for k in range(3)], axis=-1)
+    return sensordata[:, (np.asarray(adr) + first)[:, None] + np.arange(3)]
 
 
 def foot_contact_state(sensordata: np.ndarray, ids: "_Ids | FootSensors") -> dict[str, np.ndarray]:

@@ -133,6 +133,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[
     import mujoco
 
     from repro.model.robot import hip_offsets
+    from repro.sim.native_loop import heights_at
     from repro.sim.physics import contacts_from_sensors, quat_to_rpy_array
 
     n = len(log)
@@ -158,10 +159,9 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[
     rpy = quat_to_rpy_array(qpos[:, 3:7])
     cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
     v = qvel[:, 0:3]
-    v_heading = np.stack([cy * v[:, 0] + sy * v[:, 1], -sy * v[:, 0] + cy * v[:, 1], v[:, 2]], axis=1)
     found, force = contacts_from_sensors(sensordata, ids)
     t = np.arange(n) * cfg.physics.substeps * cfg.physics.timestep
-    ground = terrain.heights_at(trunk[:, 0], trunk[:, 1])
+    ground = heights_at(terrain, trunk[:, 0], trunk[:, 1])  # C where built, as terrain.heights_at
     tau, plan, phase, swing, wrench = (ctl[:, 0:8], ctl[:, 8:16], ctl[:, 16:20], ctl[:, 20:24], ctl[:, 24:29])
     lim = cfg.robot.torque_limit
     # what the motors applied: MuJoCo clamps ctrl to ctrlrange, then scales it by the gear (the drawn motor
@@ -169,17 +169,25 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[
     # previous row's torque.
     tau = np.clip(tau, -lim, lim) * np.asarray(cfg.conditions.motor_strength_scale)
 
-    trunk_block = np.column_stack(
-        [t, trunk, qpos[:, 3:7], rpy, v, v_heading, qvel[:, 3:6], np.full(n, cfg.target_speed), trunk[:, 2] - ground,
-         wrench]
-    )  # fmt: skip
-    joints = np.stack([qpos[:, ids.qpos], qvel[:, ids.dof], tau], axis=2).reshape(n, -1)
-    legs = np.concatenate(
-        [phase[:, :, None], swing[:, :, None], found[:, :, None], force, plan.reshape(n, 4, 2),
-         foot_h[:, :, [0, 2]], foot_w],
-        axis=2,
-    ).reshape(n, -1)  # fmt: skip
-    by_column = np.ascontiguousarray(np.column_stack([trunk_block, joints, legs]).T)
+    # one (columns, rows) array, each block written once into its rows (COLUMNS' layout)
+    by_column = np.empty((len(COLUMNS), n))
+    for first, block in (("t_s", t[:, None]), ("trunk_x_m", trunk), ("trunk_qw", qpos[:, 3:7]), ("roll_rad", rpy),
+                         ("vel_world_x_mps", v), ("angvel_body_x_radps", qvel[:, 3:6]), ("vmc_fx_n", wrench)):  # fmt: skip
+        i = INDEX[first]
+        by_column[i : i + block.shape[1]] = block.T
+    i = INDEX["vel_heading_x_mps"]
+    by_column[i], by_column[i + 1], by_column[i + 2] = cy * v[:, 0] + sy * v[:, 1], -sy * v[:, 0] + cy * v[:, 1], v[:, 2]
+    by_column[INDEX["target_speed_mps"]] = cfg.target_speed
+    by_column[INDEX["trunk_height_m"]] = trunk[:, 2] - ground
+    j0, nj = INDEX[JOINTS[0]], len(JOINTS)
+    for k, block in enumerate((qpos[:, ids.qpos], qvel[:, ids.dof], tau)):  # q, dq, tau of each joint in turn
+        by_column[j0 + k : j0 + nj : 3] = block.T
+    l0, per_leg = INDEX[LEGS[0]], len(LEGS) // 4
+    plan = plan.reshape(n, 4, 2)
+    per_field = (phase, swing, found, force[..., 0], force[..., 1], force[..., 2], plan[..., 0], plan[..., 1],
+                 foot_h[..., 0], foot_h[..., 2], foot_w[..., 0], foot_w[..., 1], foot_w[..., 2])  # fmt: skip
+    for k, block in enumerate(per_field):  # (n, 4): field k of each leg
+        by_column[l0 + k : l0 + 4 * per_leg : per_leg] = block.T
     arrays = dict(zip(COLUMNS, by_column))
     for col in leg_cols("swing") + leg_cols("contact"):
         arrays[col] = arrays[col].astype(np.int8)
