@@ -158,6 +158,30 @@ def test_terrain_height(c, rng):
     assert c.kernel_height_at(0, 0, 0, 0.0, 0.0, 0.07, 1.0, 2.0) == flat.height_at(1.0, 2.0)
 
 
+def test_terrain_heights_of_arrays(c, rng):
+    """_native.heights (through native_loop.heights_at) against TerrainSurface.heights_at, the array
+    version with its own arithmetic: inside, beyond the patch, on grid points and edges, NaN."""
+    from repro.sim.native_loop import heights_at
+
+    for trial in range(12):
+        nrow, ncol = (int(v) for v in rng.integers(2, 40, 2))
+        heights = np.ascontiguousarray(rng.uniform(-0.1, 0.3, size=(nrow, ncol)))
+        size_x, size_y = (float(v) for v in rng.uniform(0.5, 20.0, 2))
+        surface = TerrainSurface("uneven", heights, size_x, size_y, float(rng.uniform(-0.2, 0.2)), 0.0)
+        xy = rng.uniform(-0.6, 0.6, size=(4000, 2)) * (size_x, size_y)
+        gx, gy = rng.integers(0, ncol, 50), rng.integers(0, nrow, 50)
+        grid = np.column_stack([gx * size_x / (ncol - 1) - 0.5 * size_x, gy * size_y / (nrow - 1) - 0.5 * size_y])
+        edges = [(0.5 * size_x, 0.5 * size_y), (-0.5 * size_x, 0.0), (np.nan, 0.0), (0.0, np.inf)]
+        pts = np.vstack([xy, grid, edges])
+        with np.errstate(invalid="ignore"):  # the reference casts NaN's cell index (then ignores it)
+            got, ref = heights_at(surface, pts[:, 0], pts[:, 1]), surface.heights_at(pts[:, 0], pts[:, 1])
+        assert got.tobytes() == ref.tobytes(), trial
+        shaped = pts[:4000].reshape(100, 40, 2)  # any shape: the points' own
+        assert heights_at(surface, shaped[..., 0], shaped[..., 1]).tobytes() == surface.heights_at(shaped[..., 0], shaped[..., 1]).tobytes()
+    flat = TerrainSurface("flat", None, 0.0, 0.0, 0.07, 0.0)
+    assert heights_at(flat, np.zeros(3), np.ones(3)).tolist() == [0.07] * 3
+
+
 def test_gait_schedule(c, rng):
     for name in ("trot", "pace"):
         for swing_period, duty in ((0.5, 0.5), (0.15, 0.6), (0.35, 0.3)):
