@@ -273,7 +273,7 @@ def expand(
 def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, max_runs: int) -> list[PlannedRun]:
     check_grid(exp, source, lines, max_runs)
     form_of = exp.axes
-    base = exp.base.model_dump(mode="json")
+    base = json.dumps(exp.base.model_dump(mode="json"))  # JSON data: a point's copy is json.loads (deepcopy: 5x the time)
     runs = []
     seen: dict[str, dict[str, Any]] = {}
 
@@ -282,7 +282,7 @@ def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, 
         return f"{source}:{line}" if line else source
 
     for point in sweep_points(exp):
-        data = copy.deepcopy(base)
+        data = json.loads(base)
         for axis, value in point.items():
             try:
                 set_dotted(data, axis, value)
