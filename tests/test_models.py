@@ -1,4 +1,5 @@
-"""A compiled model reused across runs (repro.sim.models) equals a fresh compile, bit for bit."""
+"""A compiled model reused across runs (repro.sim.models), from memory or from the disk cache, equals a
+fresh compile, bit for bit."""
 
 from __future__ import annotations
 
@@ -27,6 +28,20 @@ def _fields(m) -> dict[str, np.ndarray]:
     return out
 
 
+@pytest.fixture(autouse=True)
+def model_folder(tmp_path, monkeypatch):
+    """Each test its own disk cache: a structure's first use compiles."""
+    monkeypatch.setenv("REPRO_MODEL_CACHE", str(tmp_path / "models"))
+    models.clear_cache()
+    return tmp_path / "models"
+
+
+def _differ(a, b) -> list[str]:
+    fa, fb = _fields(a), _fields(b)
+    assert fa.keys() == fb.keys()
+    return [k for k in fb if not np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f")]
+
+
 def _cfg(terrain, seed: int = 0, **extra) -> RunConfig:
     return RunConfig.model_validate({"terrain": terrain, "seed": seed, "duration": 1.0, "stats_start": 0.25} | extra)
 
@@ -45,9 +60,7 @@ def test_reused_model_equals_a_fresh_compile_in_every_array():
     for cfg in SEQUENCE:
         reused, terrain = models.scene_model(cfg)
         fresh, fresh_terrain = models.compile_scene(cfg)
-        a, b = _fields(reused), _fields(fresh)
-        assert a.keys() == b.keys()
-        differ = [k for k in b if not np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f")]
+        differ = _differ(reused, fresh)
         assert differ == [], f"{cfg.terrain.kind} seed {cfg.seed}: {differ}"
         if fresh_terrain.heights is not None:
             assert np.array_equal(terrain.heights, fresh_terrain.heights)
@@ -102,3 +115,43 @@ def test_the_structure_key_holds_every_physics_option_and_a_plugin_ground_whole(
         other = base.model_copy(update={"physics": base.physics.model_copy(update={field: value})})
         assert models.structure_key(other) != models.structure_key(base), field
     assert models.structure_key(_cfg("uneven", 3)) == models.structure_key(_cfg("uneven", 4))  # heights only
+
+
+def test_a_model_loaded_from_disk_equals_a_fresh_compile_in_every_array(model_folder):
+    for cfg in SEQUENCE:  # each structure compiled once and written
+        models.scene_model(cfg)
+    assert len(list(model_folder.glob("*.mjb"))) == len({models.structure_key(c) for c in SEQUENCE})
+    for cfg in SEQUENCE:
+        models.clear_cache()  # a new process: what it knows is on disk
+        loaded, terrain = models.scene_model(cfg)
+        fresh, fresh_terrain = models.compile_scene(cfg)
+        # but the compiler's signature, which a .mjb does not hold (MuJoCo loads it as 0; no step reads it)
+        assert _differ(loaded, fresh) == ["signature"] and loaded.signature == 0, f"{cfg.terrain.kind} seed {cfg.seed}"
+        if fresh_terrain.heights is not None:
+            assert np.array_equal(terrain.heights, fresh_terrain.heights)
+        assert (terrain.plane_height, terrain.start_height) == (fresh_terrain.plane_height, fresh_terrain.start_height)
+
+
+def test_a_damaged_model_file_is_compiled_again_and_replaced(model_folder):
+    cfg = SEQUENCE[1]
+    models.scene_model(cfg)
+    (path,) = model_folder.glob("*.mjb")
+    path.write_bytes(b"not a model")
+    models.clear_cache()
+    model, _ = models.scene_model(cfg)
+    assert _differ(model, models.compile_scene(cfg)[0]) == []  # compiled
+    models.clear_cache()
+    assert _differ(models.scene_model(cfg)[0], model) == ["signature"]  # loaded: the file was replaced
+
+
+def test_an_episode_on_a_model_from_disk_equals_one_without_the_cache(monkeypatch):
+    cfg = _randomized()[0]
+    run_episode(cfg.model_copy(update={"seed": cfg.seed + 1}))  # writes the structure (another run's heights)
+    models.clear_cache()
+    from_disk = run_episode(cfg)
+    monkeypatch.setenv("REPRO_MODEL_CACHE", "off")
+    models.clear_cache()
+    fresh = run_episode(cfg)
+    assert (fresh.status, fresh.reason) == (from_disk.status, from_disk.reason)
+    for a, b in ((fresh.timeseries, from_disk.timeseries), (fresh.contacts, from_disk.contacts)):
+        np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())

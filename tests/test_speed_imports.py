@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ["pandas", "dm_control", "mujoco", "matplotlib", "rerun", "optuna", "ray"]
+HEAVY = ["pandas", "dm_control", "mujoco", "matplotlib", "rerun", "optuna", "ray", "dm_control.mjcf"]
 
 
 def _imported_by(code: str) -> dict[str, bool]:
@@ -27,8 +27,27 @@ def test_the_api_and_the_cli_import_no_heavy_library():
 
 def test_the_worker_preload_imports_the_simulation():
     got = _imported_by("import repro.store.execute, repro.sim.episode")
-    assert got["mujoco"] and got["dm_control"]
+    assert got["mujoco"]
     assert not got["pandas"]  # a run's tables are written and summarised from arrays
+    assert not got["dm_control"]  # the MJCF builder is imported where a structure is compiled
+
+
+def test_a_run_on_a_model_from_disk_imports_no_dm_control(tmp_path):
+    """The first process compiles the structure (dm_control's MJCF) and writes it; a second process
+    loads it (repro.sim.models' disk cache) and never imports dm_control's MJCF (its provenance reads
+    the package's version: `import dm_control` alone, 0.5 ms)."""
+    run = f"""
+import os
+os.environ["REPRO_MODEL_CACHE"] = {str(tmp_path / "models")!r}
+from repro.config.schema import RunConfig
+from repro.store.execute import execute_run
+cfg = RunConfig.model_validate({{"duration": 0.5, "stats_start": 0.25, "terrain": "uneven"}})
+s = execute_run("mini", cfg.model_dump(mode="json"), {str(tmp_path / "runs")!r}, {{}}, None)
+assert s["status"] == "ok", s.get("traceback")
+"""
+    assert _imported_by(run)["dm_control.mjcf"]  # compiled
+    assert len(list((tmp_path / "models").glob("*.mjb"))) == 1
+    assert not _imported_by(run.replace('"mini"', '"again"'))["dm_control.mjcf"]  # loaded
 
 
 def test_the_column_layout_s_joint_names_are_the_robot_s():

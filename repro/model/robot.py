@@ -7,8 +7,12 @@ torque motor per joint. Only the feet and the trunk collide, and only with the g
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from dm_control import mjcf
+
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 from repro.config.schema import RobotConfig
 from repro.model.kinematics import inverse
@@ -38,7 +42,9 @@ def foot_clearance(cfg: RobotConfig) -> float:
     return cfg.foot.radius
 
 
-def build_robot(cfg: RobotConfig) -> mjcf.RootElement:
+def build_robot(cfg: RobotConfig) -> "mjcf.RootElement":
+    from dm_control import mjcf  # here: the geometry helpers above serve episodes, which never import it
+
     root = mjcf.RootElement(model="quadruped")
     root.default.geom.contype = 0
     root.default.geom.conaffinity = 0

@@ -7,11 +7,10 @@ from dataclasses import dataclass
 from dm_control import mjcf
 
 from repro.config.schema import RunConfig
+from repro.model.legs import ROBOT_PREFIX  # noqa: F401 (re-exported: the scene attaches the robot under it)
 from repro.native_table import G
 from repro.model.robot import build_robot
 from repro.model.terrain import TerrainSurface, add_terrain
-
-ROBOT_PREFIX = "quadruped/"
 
 
 @dataclass(frozen=True)

@@ -40,9 +40,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
-from dm_control import mjcf
+
+if TYPE_CHECKING:  # the builders below take dm_control's MJCF; the surface code runs without it
+    from dm_control import mjcf
 
 from repro.config.schema import FlatTerrain, PlaneTerrain, TerrainBase, UnevenTerrain
 from repro.registry import terrains

@@ -34,7 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from repro.model.scene import ROBOT_PREFIX
+from repro.model.legs import ROBOT_PREFIX
 from repro.model.terrain import TerrainSurface
 
 # Bullet settings that are not MuJoCo's model: its defaults, stated (A-bullet) and recorded per run.

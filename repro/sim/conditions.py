@@ -13,7 +13,7 @@ import numpy as np
 
 from repro.config.schema import Conditions, RunConfig
 from repro.control.gait import LEG_NAMES
-from repro.model.scene import ROBOT_PREFIX
+from repro.model.legs import ROBOT_PREFIX
 
 
 def _body(m: mujoco.MjModel, name: str) -> int:

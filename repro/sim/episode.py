@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
-from dm_control.mujoco import wrapper
 
 if TYPE_CHECKING:
     import pandas as pd  # the tables' DataFrames are built on first use (EpisodeResult)
+
+    from repro.sim.physics import QuadrupedPhysics
 
 from repro.config.schema import RunConfig
 from repro.control.controllers import make_controller
@@ -29,7 +30,7 @@ from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
 from repro.sim.engines import make_engine
 from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop, mujoco_functions
-from repro.sim.physics import EpisodePhysics, QuadrupedPhysics
+from repro.sim.physics import EpisodePhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import FrameOf, StepLog, timeseries_arrays
 
@@ -54,9 +55,13 @@ class EpisodeResult:
     contacts_arrays: dict[str, np.ndarray] | None = None
 
 
-def make_physics(cfg: RunConfig) -> tuple[QuadrupedPhysics, TerrainSurface]:
+def make_physics(cfg: RunConfig) -> tuple["QuadrupedPhysics", TerrainSurface]:
     """The compiled scene with the run's drawn conditions written into the model: a copy of the model
     this process compiled for the run's structure, with the run's ground written in (repro.sim.models)."""
+    from dm_control.mujoco import wrapper  # here: an episode itself never imports dm_control
+
+    from repro.sim.physics import QuadrupedPhysics
+
     model, terrain = scene_model(cfg)
     physics = QuadrupedPhysics.from_model(wrapper.MjModel(model))
     apply_to_model(physics.model.ptr, physics.data.ptr, cfg.conditions)
@@ -71,7 +76,7 @@ def episode_physics(cfg: RunConfig) -> tuple[EpisodePhysics, TerrainSurface]:
     return physics, terrain
 
 
-def initial_state(physics: QuadrupedPhysics | EpisodePhysics, cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:
+def initial_state(physics: "QuadrupedPhysics | EpisodePhysics", cfg: RunConfig, terrain: TerrainSurface, rng: np.random.Generator) -> None:
     """Balance pose over the start pad, with a small random trunk tilt drawn from the run seed (or the
     drawn conditions' tilt and velocity)."""
     d = physics.data

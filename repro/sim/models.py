@@ -7,17 +7,25 @@ so the first run of a structure compiles it, and every later run takes a copy of
 writes its own heights into it (hfield data, the field's z range and the two ground geoms' heights, as
 the compiler would have). The drawn conditions are then applied as before (repro.sim.conditions).
 
+A compiled structure is also kept on disk (MuJoCo's binary model, `.mjb`, in $REPRO_MODEL_CACHE, by
+default ~/.cache/repro/models; `off` keeps none), named by the structure, the simulation code version
+and the MuJoCo version: a new process (a worker, `repro run` of one run) loads it instead of importing
+dm_control and compiling. A file that does not load is compiled again and replaced.
+
 tests/test_models.py checks every array of the model and whole episodes against fresh compiles, bit for
-bit, for flat, uneven and randomized runs.
+bit, for flat, uneven and randomized runs, from memory and from disk.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import math
+import os
 from collections import OrderedDict
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -75,11 +83,15 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
     key = structure_key(cfg)
     entry = _cache.get(key)
     if entry is None:
-        model, terrain = compile_scene(cfg)
-        _cache[key] = _entry(model, terrain)
-        if len(_cache) > CACHE_SIZE:
-            _cache.popitem(last=False)
-        return copy.copy(model), terrain
+        path = disk_path(key, cfg)
+        loaded = _load(path)
+        if loaded is None:
+            model, terrain = compile_scene(cfg)
+            _remember(key, _entry(model, terrain))
+            _save(path, model)
+            return copy.copy(model), terrain
+        # a structure of the height grids: the file's heights are another run's, written over below
+        entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed)))
     _cache.move_to_end(key)
     model = copy.copy(entry.model)
     if cfg.terrain.kind not in HEIGHT_GRIDS:  # the whole ground is in the key: the compiled one is this run's
@@ -91,7 +103,60 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
 
 
 def clear_cache() -> None:
+    """Forget the compiled structures of this process (the disk cache stays)."""
     _cache.clear()
+
+
+def _remember(key: str, entry: _Compiled) -> _Compiled:
+    _cache[key] = entry
+    if len(_cache) > CACHE_SIZE:
+        _cache.popitem(last=False)
+    return entry
+
+
+def cache_folder() -> Path | None:
+    """Where compiled structures are kept on disk ($REPRO_MODEL_CACHE; `off`: nowhere)."""
+    setting = os.environ.get("REPRO_MODEL_CACHE", "")
+    if setting.lower() == "off":
+        return None
+    if setting:
+        return Path(setting)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "repro" / "models"
+
+
+def disk_path(key: str, cfg: RunConfig) -> Path | None:
+    """The structure's file: only the built-in grounds, whose surface a run computes from its config
+    (a plug-in terrain's whole ground is its structure, and only its builder knows its surface)."""
+    from repro.code_version import code_version
+
+    folder = cache_folder()
+    if folder is None or cfg.terrain.kind not in (*HEIGHT_GRIDS, "plane"):
+        return None
+    name = hashlib.sha256(f"{key}|{code_version()}|{mujoco.__version__}".encode()).hexdigest()[:32]
+    return folder / f"{name}.mjb"
+
+
+def _load(path: Path | None) -> mujoco.MjModel | None:
+    if path is None or not path.is_file():
+        return None
+    try:
+        return mujoco.MjModel.from_binary_path(str(path))
+    except Exception:  # damaged or from another build: compiled again and replaced
+        return None
+
+
+def _save(path: Path | None, model: mujoco.MjModel) -> None:
+    """Written whole beside it, then renamed: a reader sees no file or the whole file. A folder that
+    cannot be written keeps nothing (the cache is an optimisation, never an error)."""
+    if path is None:
+        return
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        mujoco.mj_saveModel(model, str(tmp), None)
+        os.replace(tmp, path)
+    except Exception:  # noqa: BLE001 (an unwritable folder, a full disk: the run compiles next time)
+        tmp.unlink(missing_ok=True)
 
 
 def _entry(model: mujoco.MjModel, surface: TerrainSurface) -> _Compiled:

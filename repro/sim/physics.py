@@ -12,11 +12,8 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from dm_control import mjcf
 
-from repro.control.gait import LEG_NAMES
-from repro.model.robot import JOINT_NAMES
-from repro.model.scene import ROBOT_PREFIX
+from repro.model.legs import JOINT_NAMES, LEG_NAMES, ROBOT_PREFIX
 
 
 def quat_to_rpy(q) -> tuple[float, float, float]:
@@ -60,8 +57,19 @@ class _Named:
         return self.data.site_xpos[self.ids.foot_sites].copy()
 
 
-class QuadrupedPhysics(_Named, mjcf.Physics):
-    """dm_control's Physics of the quadruped (what its cameras and named indexing need: the report's figures)."""
+def __getattr__(name: str) -> Any:
+    """`QuadrupedPhysics`, dm_control's Physics of the quadruped (what its cameras and named indexing need:
+    the report's figures), defined on first use: an episode never imports dm_control (PEP 562)."""
+    if name != "QuadrupedPhysics":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from dm_control import mjcf
+
+    class QuadrupedPhysics(_Named, mjcf.Physics):
+        __doc__ = __getattr__.__doc__
+        __module__ = __name__
+
+    globals()[name] = QuadrupedPhysics
+    return QuadrupedPhysics
 
 
 class _Handle:

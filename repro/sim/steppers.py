@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import mujoco
 import numpy as np
@@ -32,8 +32,11 @@ from repro.control.controllers import (
 from repro.control.gait import GaitScheduler
 from repro import native_table as table
 from repro.model.terrain import TerrainSurface
-from repro.sim.physics import QuadrupedPhysics, quat_to_rpy
+from repro.sim.physics import quat_to_rpy
 from repro.sim.timeseries import N_CONTROL, StepLog, control_row
+
+if TYPE_CHECKING:
+    from repro.sim.physics import QuadrupedPhysics
 
 
 

@@ -34,29 +34,14 @@ if TYPE_CHECKING:
     import pandas as pd
 
 import repro
+from repro.code_version import PACKAGE_DIR, SIM_SOURCES, code_version  # noqa: F401 (re-exported)
 from repro.config.schema import RunConfig
 
-PACKAGE_DIR = Path(repro.__file__).resolve().parent
-# What a run's result depends on besides its resolved config: the schema (derived values such as the
-# substeps and target speed) and the model, controller and loop code. Loading and sweep expansion
-# (config/files.py, config/experiment.py) produce the resolved config and are covered by it.
-SIM_SOURCES = ("native_table.py", "config/schema.py", "registry/*.py", "model/*.py", "control/*.py", "control/*.c", "sim/*.py")
 TMP_PREFIX = ".tmp-"
 CONFIG_FILE, TIMESERIES_FILE, SUMMARY_FILE, PROVENANCE_FILE = (
     "config.yaml", "timeseries.parquet", "summary.json", "provenance.json",
 )  # fmt: skip
 RECORDING_FILE, CONTACTS_FILE = "recording.rrd", "contacts.parquet"
-
-
-@lru_cache(maxsize=1)
-def code_version() -> str:
-    """Hash of the simulation source files and the package version."""
-    h = hashlib.sha256(repro.__version__.encode())
-    for pattern in SIM_SOURCES:
-        for path in sorted(PACKAGE_DIR.glob(pattern)):
-            h.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()[:12]
 
 
 def config_dict(cfg: RunConfig) -> dict[str, Any]:
