@@ -44,6 +44,7 @@ class _Compiled:
     terrain_geom: int
     ground_geom: int
     surface: TerrainSurface  # the compiled ground's (what a run of a whole-ground structure gets)
+    scratch: mujoco.MjData  # for the statistics' kinematics at qpos0 (a data of this structure, reused)
 
 
 _cache: OrderedDict[str, _Compiled] = OrderedDict()
@@ -163,7 +164,7 @@ def _entry(model: mujoco.MjModel, surface: TerrainSurface) -> _Compiled:
     hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain_hfield")
     geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
     ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
-    return _Compiled(copy.copy(model), hfield, geom, ground, surface)
+    return _Compiled(copy.copy(model), hfield, geom, ground, surface, mujoco.MjData(model))
 
 
 def _write_heights(model: mujoco.MjModel, entry: _Compiled, terrain: TerrainSurface) -> None:
@@ -187,7 +188,7 @@ def _write_heights(model: mujoco.MjModel, entry: _Compiled, terrain: TerrainSurf
     model.geom_sameframe[g] = _SAMEFRAME_BODY if hmin == 0.0 else _SAMEFRAME_BODYROT
     model.geom_sameframe[entry.ground_geom] = _SAMEFRAME_BODY if terrain.plane_height == 0.0 else _SAMEFRAME_BODYROT
     _world_bvh(model)
-    _box_statistics(model)
+    _box_statistics(model, entry.scratch)
 
 
 # mjtSameFrame: a world geom with the identity orientation is at the body frame when its position is 0
@@ -214,9 +215,10 @@ def _world_bvh(model: mujoco.MjModel) -> None:
         model.bvh_aabb[i] = [(hi[k] + lo[k]) / 2 for k in range(3)] + [(hi[k] - lo[k]) / 2 for k in range(3)]
 
 
-def _box_statistics(model: mujoco.MjModel) -> None:
-    """stat.center and stat.extent: the box around bodies, joints, sites and geoms at qpos0 (setStat)."""
-    d = mujoco.MjData(model)
+def _box_statistics(model: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """stat.center and stat.extent: the box around bodies, joints, sites and geoms at qpos0 (setStat).
+    `d`: a data of the model's structure (its kinematics depend on qpos and the model alone)."""
+    d.qpos[:] = model.qpos0
     mujoco.mj_kinematics(model, d)
     rbound = model.geom_rbound.copy()
     for i in np.flatnonzero(rbound <= 0):  # planes and hfields without a bounding sphere

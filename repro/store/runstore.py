@@ -53,8 +53,33 @@ _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
 def config_yaml(cfg: RunConfig) -> str:
-    """config.yaml of a run: its resolved config."""
-    return yaml.dump(config_dict(cfg), Dumper=_YAML_DUMPER, sort_keys=False)
+    """config.yaml of a run: its resolved config, yaml.safe_dump's text (sort_keys=False).
+
+    A block mapping's text is its items' texts one after the other, so each top-level section is dumped
+    on its own and kept by its value: the runs of a sweep share most sections (the robot, the physics,
+    the controller), and YAML's representer was ~3 % of a 5 s run."""
+    parts, scalars = [], {}
+    for key, value in config_dict(cfg).items():
+        if not isinstance(value, (dict, list)) or not value:
+            scalars[key] = value  # consecutive scalars: dumped together
+            continue
+        if scalars:
+            parts.append(yaml.dump(scalars, Dumper=_YAML_DUMPER, sort_keys=False))
+            scalars = {}
+        memo = f"{key}\0{json.dumps(value)}"
+        text = _SECTION_TEXT.get(memo)
+        if text is None:
+            text = _SECTION_TEXT[memo] = yaml.dump({key: value}, Dumper=_YAML_DUMPER, sort_keys=False)
+            while len(_SECTION_TEXT) > _SECTION_TEXT_KEEP:
+                del _SECTION_TEXT[next(iter(_SECTION_TEXT))]
+        parts.append(text)
+    if scalars or not parts:
+        parts.append(yaml.dump(scalars, Dumper=_YAML_DUMPER, sort_keys=False))
+    return "".join(parts)
+
+
+_SECTION_TEXT: dict[str, str] = {}  # section key and value (JSON) -> its YAML text, oldest first
+_SECTION_TEXT_KEEP = 512
 
 
 def run_id(cfg: RunConfig) -> str:
@@ -418,13 +443,20 @@ class RunStore:
         # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
         table = None if timeseries is None else _arrow(timeseries)
         with self._staged(experiment, summary["run_id"]) as tmp:
-            with ThreadPoolExecutor(max_workers=max(1, len(writers or {}))) as pool:
-                pending = [pool.submit(write, tmp / name) for name, write in (writers or {}).items()]
+            if len(writers or {}) <= 1:  # one more file (a run's contacts): no thread to start for it
                 (tmp / CONFIG_FILE).write_text(config_text)
                 if table is not None:
                     _write_arrow(table, tmp / TIMESERIES_FILE)
-                for done in pending:
-                    done.result()
+                for name, write in (writers or {}).items():
+                    write(tmp / name)
+            else:
+                with ThreadPoolExecutor(max_workers=len(writers)) as pool:
+                    pending = [pool.submit(write, tmp / name) for name, write in writers.items()]
+                    (tmp / CONFIG_FILE).write_text(config_text)
+                    if table is not None:
+                        _write_arrow(table, tmp / TIMESERIES_FILE)
+                    for done in pending:
+                        done.result()
             (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
             (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
             # then the manifest (in _staged): its hashes are what mark the run complete
@@ -493,8 +525,9 @@ def _plain_name(name: str) -> str:
 
 Columns = dict[str, np.ndarray]
 # No dictionary pages (nearly every float of a run is distinct); LZ4 rather than the default snappy: the same
-# size (2.6 MB for a 20 s timeseries) in 5 ms of CPU instead of 8. pandas.read_parquet reads either.
-PARQUET_OPTIONS: dict[str, Any] = {"use_dictionary": False, "compression": "lz4"}
+# size (2.6 MB for a 20 s timeseries) in 5 ms of CPU instead of 8. pandas.read_parquet reads either. No
+# column statistics (min/max per page, which no reader of a run's tables uses): a fifth of the write.
+PARQUET_OPTIONS: dict[str, Any] = {"use_dictionary": False, "compression": "lz4", "write_statistics": False}
 
 
 def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
