@@ -4,9 +4,10 @@ Each figure is measured in a fresh Python process on a source tree (this one by 
 measures another checkout the same way, for before/after figures in one session):
 
 - `sweep`: an N-run sweep of T-second runs (uneven ground, the terrain seed = the run seed, drawn
-  conditions: the terrain-sweep's runs) through `repro.api.run_experiment` with 2 workers and no
-  recordings. Steady state is the window from the first finished run to the last: its CPU-seconds
-  (the driver and every worker, read from /proc) and the `mj_step` time of the runs finished in it.
+  conditions: the terrain-sweep's runs) as the command `repro run EXP --no-record -j 2`, watched from
+  outside. Steady state is the window from the first finished run to the last: its CPU-seconds (the
+  command's process tree: driver, fork server, workers, sampled from /proc every 10 ms) and the
+  `mj_step` time of the runs finished in it.
   The episodes measure mj_step in wall time, which on a busy machine counts time the worker waited
   for a core: its CPU time is estimated as that wall time times the share of a core the workers had
   in the window (their CPU-seconds / (window x workers)). Start-up = from launching the process to
@@ -29,52 +30,6 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
-
-_SWEEP = r"""
-import json, os, sys, time
-from pathlib import Path
-from rich.console import Console
-import repro.api as api
-
-PIDS = []  # this process and every process below it, found once (a sweep without recordings keeps its workers)
-def tree_cpu():  # CPU-seconds of this process, and of the processes below it (workers, fork server)
-    tick, me = os.sysconf("SC_CLK_TCK"), os.getpid()
-    if not PIDS:
-        parents = {}
-        for pid in filter(str.isdigit, os.listdir("/proc")):
-            try:
-                parents[int(pid)] = int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
-            except OSError:
-                pass
-        below, frontier = {me}, {me}
-        while frontier:
-            frontier = {p for p, pp in parents.items() if pp in frontier} - below
-            below |= frontier
-        PIDS.extend(sorted(below))
-    cpu = {}
-    for pid in PIDS:
-        try:
-            f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-            cpu[pid] = (int(f[11]) + int(f[12])) / tick
-        except OSError:
-            cpu[pid] = 0.0
-    return cpu[me], sum(v for p, v in cpu.items() if p != me)
-
-marks, physics = [], []
-inner = api.local_executor
-def timed(*args, **kw):
-    for s in inner(*args, **kw):
-        marks.append((time.time(), tree_cpu()))
-        physics.append(s.get("physics_wall_time_s") or 0.0)
-        yield s
-api.local_executor = timed
-exp, out, jobs = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
-api.run_experiment(exp, out, jobs, record=False, console=Console(file=open(os.devnull, "w")))
-summaries = [json.loads(p.read_text()) for p in (out / "bench").glob("*/summary.json")]
-first = min(summaries, key=lambda s: (out / "bench" / s["run_id"] / "summary.json").stat().st_mtime)
-print(json.dumps({"marks": marks, "physics": physics, "first_run_wall_s": first["wall_time_s"],
-                  "statuses": sorted({s["status"] for s in summaries}), "n": len(summaries)}))
-"""
 
 _PER_RUN = r"""
 import json, sys, tempfile, time
@@ -111,30 +66,88 @@ def _python(code: str, args: list[str], tree: Path | None) -> str:
     return out.stdout.strip().splitlines()[-1]
 
 
+def _descendants(root: int) -> set[int]:
+    """A process and every process below it, alive now."""
+    parents = {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            parents[int(pid)] = int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            pass
+    below, frontier = {root}, {root}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - below
+        below |= frontier
+    return below
+
+
+def _cpu(pids: set[int], tick: float) -> float:
+    """CPU-seconds (user + system) of these processes (one that has exited counts nothing)."""
+    total = 0.0
+    for pid in pids:
+        try:
+            f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+            total += (int(f[11]) + int(f[12])) / tick
+        except (OSError, IndexError, ValueError):
+            pass
+    return total
+
+
+def _at(samples: list[tuple[float, float]], t: float) -> float:
+    """The sampled CPU-seconds at time t, interpolated between the samples around it."""
+    for (t0, c0), (t1, c1) in zip(samples, samples[1:]):
+        if t0 <= t <= t1:
+            return c0 + (c1 - c0) * (t - t0) / (t1 - t0) if t1 > t0 else c1
+    return samples[-1][1] if t > samples[-1][0] else samples[0][1]
+
+
 def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None) -> dict[str, Any]:
+    """`repro run` of the sweep as a whole command, watched from this process: every 10 ms the CPU of the
+    command's process tree (read from /proc, so the watching costs the command nothing); the runs' finish
+    times are their manifests' (written last). The start-up is launch to the first finished run, less
+    that run's own time."""
+    tick = os.sysconf("SC_CLK_TCK")
     with tempfile.TemporaryDirectory() as tmp:
-        exp = _experiment(Path(tmp), n_runs, duration)
+        exp, runs = _experiment(Path(tmp), n_runs, duration), Path(tmp) / "runs"
+        env = dict(os.environ)
+        if tree is not None:
+            env["PYTHONPATH"] = str(tree)
+        argv = [sys.executable, "-c", _ONE_RUN, "run", str(exp), "--out", str(runs), "--no-record", "-j", str(jobs)]
         launched = time.time()
-        r = json.loads(_python(_SWEEP, [str(exp), str(Path(tmp) / "runs"), str(jobs)], tree))
-    (t1, (d1, w1)), (t2, (d2, w2)) = r["marks"][0], r["marks"][-1]
-    wall, driver_cpu, worker_cpu = t2 - t1, d2 - d1, w2 - w1
-    cores = worker_cpu / (wall * jobs) if wall > 0 else 0.0  # the share of a core each worker had
-    physics_wall = sum(r["physics"][1:])  # the runs finished inside the window
+        proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=tree)
+        samples, known, scanned = [], set(), 0.0
+        while proc.poll() is None:
+            now = time.time()
+            if now - scanned > 0.25:  # the process tree, found again four times a second (the workers persist)
+                known |= _descendants(proc.pid)
+                scanned = now
+            samples.append((now, _cpu(known, tick)))
+            time.sleep(0.01)
+        ended = time.time()
+        if proc.returncode != 0:
+            raise RuntimeError(f"benchmark sweep failed: {proc.stderr.read().strip().splitlines()[-1:]}")
+        finished = sorted((m.stat().st_mtime, json.loads((m.parent / "summary.json").read_text()))
+                          for m in (runs / "bench").glob("*/manifest.json"))  # fmt: skip
+    (t1, first), (t2, _) = finished[0], finished[-1]
+    in_window = [s for t, s in finished[1:]]  # the runs finished inside the window
+    wall = t2 - t1
+    cpu = _at(samples, t2) - _at(samples, t1)
+    cores = min(1.0, cpu / (wall * jobs)) if wall > 0 else 0.0  # the share of a core each worker had
+    physics_wall = sum(s.get("physics_wall_time_s") or 0.0 for s in in_window)
     physics_cpu = physics_wall * cores  # mj_step's CPU time, preempted as the rest of the worker was
-    done = len(r["marks"]) - 1
-    return {"runs": n_runs, "duration_s": duration, "jobs": jobs, "statuses": r["statuses"],
-            "mj_step_share_pct": 100 * physics_cpu / (driver_cpu + worker_cpu) if worker_cpu > 0 else None,
+    done = len(in_window)
+    return {"runs": n_runs, "duration_s": duration, "jobs": jobs, "statuses": sorted({s["status"] for _, s in finished}),
+            "mj_step_share_pct": 100 * physics_cpu / cpu if cpu > 0 else None,
             "mj_step_share_of_worker_wall_pct": 100 * physics_wall / (wall * jobs) if wall > 0 else None,
-            "steady_cpu_s": driver_cpu + worker_cpu, "driver_cpu_s": driver_cpu, "steady_wall_s": wall,
-            "core_share": cores, "mj_step_cpu_s": physics_cpu,
+            "steady_cpu_s": cpu, "steady_wall_s": wall, "core_share": cores, "mj_step_cpu_s": physics_cpu,
             "runs_per_s": done / wall if wall > 0 else None,
             # what a run costs in CPU: the rate that does not depend on how busy the machine was
-            "cpu_per_run_ms": 1000 * (driver_cpu + worker_cpu) / max(1, done),
-            "runs_per_cpu_s": done / (driver_cpu + worker_cpu) if worker_cpu > 0 else None,
-            # launching the process, imports, the pool: until the first run finished, less that run's time
-            "startup_s": (t1 - launched) - r["first_run_wall_s"],
-            "startup_cpu_s": d1 + w1 - r["first_run_wall_s"] * cores,
-            "total_wall_s": time.time() - launched}  # fmt: skip
+            "cpu_per_run_ms": 1000 * cpu / max(1, done),
+            "runs_per_cpu_s": done / cpu if cpu > 0 else None,
+            # launching the command, its imports, the pool: until the first run finished, less that run's time
+            "startup_s": (t1 - launched) - first["wall_time_s"],
+            "startup_cpu_s": _at(samples, t1) - first["wall_time_s"] * cores,
+            "samples": len(samples), "total_wall_s": ended - launched}  # fmt: skip
 
 
 def per_run(n_runs: int, duration: float, tree: Path | None = None) -> dict[str, Any]:

@@ -13,7 +13,6 @@ import traceback
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable
 
@@ -26,6 +25,7 @@ from repro.config.experiment import PlannedRun
 from repro.config.schema import RunConfig
 from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
+from repro.store.pool import pool_context, start_fork_server
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
 
 
@@ -176,7 +176,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
-    ctx = _pool_context()
+    ctx = pool_context()
     workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,
                              initializer=_ignore_sigint) as pool:
@@ -201,24 +201,14 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
             raise
 
 
-def _pool_context():
-    # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
-    # no fork of this process, which may hold threads: rich's progress refresh).
-    ctx = get_context("forkserver")
-    ctx.set_forkserver_preload(["repro.store.execute", "repro.sim.episode"])
-    return ctx
-
-
 def prestart_workers(jobs: int, n_runs: int) -> None:
     """Start the fork server now if a sweep will likely need a pool (local_executor's condition on the
-    planned runs): its imports (~1 s: the simulation, MuJoCo, dm_control) then overlap the driver's planning
-    (validating and hashing every run, verifying the store) instead of following it. If every run turns
-    out to be reused, the idle server exits with this process."""
+    planned runs): its imports (~0.7 s: the simulation, MuJoCo) then overlap the driver's planning
+    (validating and hashing every run, verifying the store) instead of following it. `repro run` starts
+    it earlier still, before its imports (repro.store.pool). If every run turns out to be reused, the idle
+    server exits with this process."""
     if jobs > 1 and n_runs > 1:
-        from multiprocessing import forkserver
-
-        _pool_context()
-        forkserver.ensure_running()
+        start_fork_server()
 
 
 def _ignore_sigint() -> None:
