@@ -80,26 +80,31 @@ def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.D
 
 def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:
     """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each."""
-    from repro.sim.physics import foot_contact_state  # here: the column names import no MuJoCo
-
-    s = foot_contact_state(sensordata, ids)
     n = len(sensordata)
-    count = s["count"]
+    count = sensordata[:, ids.contact_sensors]
     touching = count > 0
-    # the forces, normals and slip of the (row, leg) pairs in contact only: the others are 0, 0 and NaN
-    force, point = s["force"][touching], s["point"][touching]
+    # the forces, normals and slip of the (row, leg) pairs in contact only (the others are 0, 0 and NaN),
+    # gathered from sensordata directly: the pairs in the row-major order of a (rows, legs) mask
+    rows, legs = np.nonzero(touching)
+    xyz = np.arange(3)
+
+    def at(adr: np.ndarray, first: int = 0) -> np.ndarray:  # (pairs, 3): 3 values from adr + first of each leg
+        return sensordata[rows[:, None], (np.asarray(adr)[legs] + first)[:, None] + xyz]
+
+    force, point = -at(ids.contact_sensors, 1), at(ids.contact_sensors, 4)
     normal = surface_normals(terrain, point[:, 0], point[:, 1])
     fn_t = np.einsum("ni,ni->n", force, normal)
     ft_t = np.linalg.norm(force - fn_t[:, None] * normal, axis=-1)
     # velocity of the foot's material point at the contact point: v_site + omega x (p_c - p_site)
-    v_point = s["linvel"][touching] + np.cross(s["angvel"][touching], point - s["site"][touching])
+    v_point = at(ids.foot_linvel_sensors) + np.cross(at(ids.foot_angvel_sensors), point - at(ids.foot_pos_sensors))
     v_normal = np.einsum("ni,ni->n", v_point, normal)
     fn, ft, slip = np.zeros(count.shape), np.zeros(count.shape), np.full(count.shape, np.nan)
     fn[touching], ft[touching] = fn_t, ft_t
     slip[touching] = np.linalg.norm(v_point - v_normal[:, None] * normal, axis=-1)
+    vz = sensordata[:, np.asarray(ids.foot_linvel_sensors) + 2]
     data = np.empty((len(COLUMNS), n))  # (columns, rows): each block written once into its rows
     data[0] = np.arange(n) * timestep
-    for k, block in enumerate((count, fn, ft, s["linvel"][..., 2], slip)):
+    for k, block in enumerate((count, fn, ft, vz, slip)):
         data[1 + 4 * k : 5 + 4 * k] = block.T
     arrays = dict(zip(COLUMNS, data))
     for col in contact_cols("n"):

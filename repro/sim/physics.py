@@ -150,17 +150,3 @@ def contacts_from_sensors(sensordata: np.ndarray, ids: _Ids) -> tuple[np.ndarray
 def _vec(sensordata: np.ndarray, adr: np.ndarray, first: int = 0) -> np.ndarray:
     """(n, 4, 3): three consecutive sensor values per foot, starting `first` after each address."""
     return sensordata[:, (np.asarray(adr) + first)[:, None] + np.arange(3)]
-
-
-def foot_contact_state(sensordata: np.ndarray, ids: "_Ids | FootSensors") -> dict[str, np.ndarray]:
-    """Rows of sensordata -> per foot: `count` (n, 4) of contacts, ground `force` on the foot (n, 4, 3),
-    force-weighted contact `point`, and the foot site's `site` position, `linvel` and `angvel` (world)."""
-    adr = ids.contact_sensors
-    return {
-        "count": sensordata[:, adr],
-        "force": -_vec(sensordata, adr, 1),
-        "point": _vec(sensordata, adr, 4),
-        "site": _vec(sensordata, ids.foot_pos_sensors),
-        "linvel": _vec(sensordata, ids.foot_linvel_sensors),
-        "angvel": _vec(sensordata, ids.foot_angvel_sensors),
-    }
