@@ -329,6 +329,14 @@ def bench(
 
 
 def main() -> None:  # pragma: no cover
+    import os
+    import sys
+
+    if sys.argv[1:2] == ["run"] and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disable"  # as `run` sets it, before the fork server inherits the environment
+        from repro.store.pool import start_early_for
+
+        start_early_for(sys.argv[1:])  # a sweep's workers start importing now, beside this process's imports
     app()
 
 

@@ -46,3 +46,42 @@ def looks_like_a_sweep(path: str, seeds: int | None) -> bool:
     except Exception:  # noqa: BLE001 (a bad file: the planning reports it, with its line)
         return False
     return isinstance(data, dict) and any(data.get(k) for k in ("sweep", "zip", "one_at_a_time", "include"))
+
+
+# `repro run`'s options that take a value (repro.cli.run), for reading a command line before the CLI does
+_VALUED = {"--out", "--jobs", "-j", "--duration", "--seeds", "--set", "--executor", "--address", "--max-runs"}
+
+
+def start_early_for(argv: list[str]) -> bool:
+    """Start the fork server from the raw command line, before the CLI imports and parses (typer's parse
+    costs ~0.3 s), where it is `run` of a sweep on the local executor with more than one job. Only a
+    head start: the CLI parses and checks every option itself, and an unusual line (or a guess that is
+    wrong) costs an idle server or no head start, never a different run. True if it started it."""
+    if not argv or argv[0] != "run":
+        return False
+    values: dict[str, str] = {}
+    positional: list[str] = []
+    args = iter(argv[1:])
+    for a in args:
+        if a.startswith("--") and "=" in a:
+            key, value = a.split("=", 1)
+            values[key] = value
+        elif a in _VALUED:
+            values[a] = next(args, "")
+        elif a.startswith("-j") and len(a) > 2:
+            values["-j"] = a[2:]
+        elif not a.startswith("-"):
+            positional.append(a)
+    jobs = values.get("--jobs", values.get("-j"))
+    try:
+        seeds = int(values["--seeds"]) if "--seeds" in values else None
+        one_job = jobs is not None and int(jobs) <= 1
+    except ValueError:
+        return False
+    import os
+
+    if (not positional or one_job or values.get("--executor", "local") != "local" or (os.cpu_count() or 1) < 2
+            or not looks_like_a_sweep(positional[0], seeds)):  # fmt: skip
+        return False
+    start_fork_server()
+    return True
