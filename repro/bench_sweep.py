@@ -67,7 +67,21 @@ def _python(code: str, args: list[str], tree: Path | None) -> str:
 
 
 def _descendants(root: int) -> set[int]:
-    """A process and every process below it, alive now."""
+    """A process and every process below it, alive now: from each thread's `children` file where the
+    kernel has them (cheap enough for every sample), else from every process's parent in /proc."""
+    below, frontier = {root}, [root]
+    try:
+        while frontier:
+            pid = frontier.pop()
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                with open(f"/proc/{pid}/task/{tid}/children") as fh:
+                    kids = {int(k) for k in fh.read().split()} - below
+                below |= kids
+                frontier.extend(kids)
+        return below
+    except FileNotFoundError as exc:  # a process that just exited, or no children files: the slow way
+        if os.path.exists(f"/proc/{root}/task/{root}/children") and str(root) not in str(exc):
+            return below
     parents = {}
     for pid in filter(str.isdigit, os.listdir("/proc")):
         try:
@@ -82,9 +96,16 @@ def _descendants(root: int) -> set[int]:
 
 
 def _cpu(pids: set[int], tick: float) -> float:
-    """CPU-seconds (user + system) of these processes (one that has exited counts nothing)."""
+    """CPU-seconds of these processes (one that has exited counts nothing): the scheduler's nanoseconds on
+    a CPU of each of their threads (/proc/PID/task/TID/schedstat), else user + system clock ticks."""
     total = 0.0
     for pid in pids:
+        try:
+            tasks = os.listdir(f"/proc/{pid}/task")
+            total += sum(int(open(f"/proc/{pid}/task/{t}/schedstat").read().split()[0]) for t in tasks) * 1e-9
+            continue
+        except (OSError, IndexError, ValueError):
+            pass
         try:
             f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
             total += (int(f[11]) + int(f[12])) / tick
@@ -103,7 +124,7 @@ def _at(samples: list[tuple[float, float]], t: float) -> float:
 
 def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None) -> dict[str, Any]:
     """`repro run` of the sweep as a whole command, watched from this process: every 10 ms the CPU of the
-    command's process tree (read from /proc, so the watching costs the command nothing); the runs' finish
+    command's process tree (read from /proc, so the watching costs the command no CPU of its own); the runs' finish
     times are their manifests' (written last). The start-up is launch to the first finished run, less
     that run's own time."""
     tick = os.sysconf("SC_CLK_TCK")
@@ -115,19 +136,16 @@ def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None)
         argv = [sys.executable, "-c", _ONE_RUN, "run", str(exp), "--out", str(runs), "--no-record", "-j", str(jobs)]
         launched = time.time()
         proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=tree)
-        samples, known, scanned = [], set(), 0.0
+        samples, known = [], set()
         while proc.poll() is None:
-            now = time.time()
-            if now - scanned > 0.25:  # the process tree, found again four times a second (the workers persist)
-                known |= _descendants(proc.pid)
-                scanned = now
-            samples.append((now, _cpu(known, tick)))
+            known |= _descendants(proc.pid)  # every sample: a worker counts from its first moment
+            samples.append((time.time(), _cpu(known, tick)))
             time.sleep(0.01)
         ended = time.time()
         if proc.returncode != 0:
             raise RuntimeError(f"benchmark sweep failed: {proc.stderr.read().strip().splitlines()[-1:]}")
-        finished = sorted((m.stat().st_mtime, json.loads((m.parent / "summary.json").read_text()))
-                          for m in (runs / "bench").glob("*/manifest.json"))  # fmt: skip
+        finished = sorted(((m.stat().st_mtime, json.loads((m.parent / "summary.json").read_text()))
+                           for m in (runs / "bench").glob("*/manifest.json")), key=lambda f: f[0])  # fmt: skip
     (t1, first), (t2, _) = finished[0], finished[-1]
     in_window = [s for t, s in finished[1:]]  # the runs finished inside the window
     wall = t2 - t1
@@ -178,7 +196,7 @@ def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
 
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:
     if quick:
-        return {"sweep_long": sweep(4, 1.0, tree=tree), "sweep_short": sweep(6, 0.5, tree=tree),
+        return {"sweep_long": sweep(8, 1.0, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
                 "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree)}  # fmt: skip
     return {"sweep_long": sweep(90, 20.0, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
             "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree)}  # fmt: skip

@@ -74,8 +74,9 @@ def print_sweep(s: dict[str, Any], console: Console) -> None:
                     "mj_step's CPU estimated from its wall time by the workers' share of a core")  # fmt: skip
     for key in ("sweep_long", "sweep_short"):
         row = s[key]
-        t.add_row(f"{row['runs']} x {row['duration_s']:g} s", f"{row['mj_step_share_pct']:.0f} %",
-                  f"{row['mj_step_share_of_worker_wall_pct']:.0f} %", f"{row['cpu_per_run_ms']:.1f} ms",
+        pct = lambda v: "-" if v is None else f"{v:.0f} %"  # noqa: E731 (a window too short to measure)
+        t.add_row(f"{row['runs']} x {row['duration_s']:g} s", pct(row["mj_step_share_pct"]),
+                  pct(row["mj_step_share_of_worker_wall_pct"]), f"{row['cpu_per_run_ms']:.1f} ms",
                   _f(row["runs_per_s"]), _f(row["runs_per_cpu_s"]), _f(row["core_share"]),
                   f"{row['startup_s']:.2f} s", f"{row['startup_cpu_s']:.2f} s")  # fmt: skip
     console.print(t)

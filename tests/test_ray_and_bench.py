@@ -97,7 +97,7 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     assert data["worker_memory"]["worker_rss_small_mb"] > 50  # a worker holds at least the simulation's imports
     assert [r["terrain"] for r in data["recording"]] == ["flat", "uneven"]
     sweep = data["sweep"]  # issue 20: every run of each sweep finished; shares are fractions of measured times
-    for key, runs in (("sweep_long", 4), ("sweep_short", 6)):
+    for key, runs in (("sweep_long", 8), ("sweep_short", 12)):
         row = sweep[key]
         assert row["runs"] == runs and set(row["statuses"]) <= {"ok", "fell"} and row["steady_cpu_s"] > 0
         assert row["mj_step_cpu_s"] > 0 and row["mj_step_share_pct"] > 0 and row["startup_s"] > 0
