@@ -120,7 +120,7 @@ def test_the_structure_key_holds_every_physics_option_and_a_plugin_ground_whole(
 def test_a_model_loaded_from_disk_equals_a_fresh_compile_in_every_array(model_folder):
     for cfg in SEQUENCE:  # each structure compiled once and written
         models.scene_model(cfg)
-    assert len(list(model_folder.glob("*.mjb"))) == len({models.structure_key(c) for c in SEQUENCE})
+    assert len(list(model_folder.glob("*/*.mjb"))) == len({models.structure_key(c) for c in SEQUENCE})
     for cfg in SEQUENCE:
         models.clear_cache()  # a new process: what it knows is on disk
         loaded, terrain = models.scene_model(cfg)
@@ -135,7 +135,7 @@ def test_a_model_loaded_from_disk_equals_a_fresh_compile_in_every_array(model_fo
 def test_a_damaged_model_file_is_compiled_again_and_replaced(model_folder):
     cfg = SEQUENCE[1]
     models.scene_model(cfg)
-    (path,) = model_folder.glob("*.mjb")
+    (path,) = model_folder.glob("*/*.mjb")
     path.write_bytes(b"not a model")
     models.clear_cache()
     model, _ = models.scene_model(cfg)

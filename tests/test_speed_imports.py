@@ -46,7 +46,7 @@ s = execute_run("mini", cfg.model_dump(mode="json"), {str(tmp_path / "runs")!r},
 assert s["status"] == "ok", s.get("traceback")
 """
     assert _imported_by(run)["dm_control.mjcf"]  # compiled
-    assert len(list((tmp_path / "models").glob("*.mjb"))) == 1
+    assert len(list((tmp_path / "models").glob("*/*.mjb"))) == 1
     assert not _imported_by(run.replace('"mini"', '"again"'))["dm_control.mjcf"]  # loaded
 
 

@@ -7,10 +7,11 @@ so the first run of a structure compiles it, and every later run takes a copy of
 writes its own heights into it (hfield data, the field's z range and the two ground geoms' heights, as
 the compiler would have). The drawn conditions are then applied as before (repro.sim.conditions).
 
-A compiled structure is also kept on disk (MuJoCo's binary model, `.mjb`, in $REPRO_MODEL_CACHE, by
-default ~/.cache/repro/models; `off` keeps none), named by the structure, the simulation code version
-and the MuJoCo version: a new process (a worker, `repro run` of one run) loads it instead of importing
-dm_control and compiling. A file that does not load is compiled again and replaced.
+A compiled structure is also kept on disk (MuJoCo's binary model, `.mjb`, ~2 MB with the textures, in
+$REPRO_MODEL_CACHE, by default ~/.cache/repro/models; `off` keeps none), in a folder per simulation code
+version and MuJoCo version, named by the structure: a new process (a worker, `repro run` of one run)
+loads it instead of importing dm_control and compiling. A file that does not load is compiled again
+and replaced; any folder can be deleted at any time.
 
 tests/test_models.py checks every array of the model and whole episodes against fresh compiles, bit for
 bit, for flat, uneven and randomized runs, from memory and from disk.
@@ -133,8 +134,8 @@ def disk_path(key: str, cfg: RunConfig) -> Path | None:
     folder = cache_folder()
     if folder is None or cfg.terrain.kind not in (*HEIGHT_GRIDS, "plane"):
         return None
-    name = hashlib.sha256(f"{key}|{code_version()}|{mujoco.__version__}".encode()).hexdigest()[:32]
-    return folder / f"{name}.mjb"
+    name = hashlib.sha256(key.encode()).hexdigest()[:32]
+    return folder / f"{code_version()}-mujoco-{mujoco.__version__}" / f"{name}.mjb"  # a folder per version: deletable
 
 
 def _load(path: Path | None) -> mujoco.MjModel | None:
