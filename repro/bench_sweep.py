@@ -15,7 +15,8 @@ measures another checkout the same way, for before/after figures in one session)
 - `per_run`: runs one after the other in one process (`execute_run`, the worker's function): the time
   of a whole run (simulate, summarise, write its folder) outside mj_step, median, wall and CPU (mj_step's
   CPU estimated from its wall time by the run's CPU/wall ratio).
-- `one_run`: `repro run flat-trot --no-record` as a whole process (a fresh store), wall and CPU.
+- `one_run`: `repro run flat-trot --no-record` as a whole process (a fresh store), wall and CPU, on a cold
+  model cache (it compiles) and then a warm one (it loads the compiled model).
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ def _experiment(folder: Path, n_runs: int, duration: float) -> Path:
     return exp
 
 
-def _python(code: str, args: list[str], tree: Path | None) -> str:
-    env = dict(os.environ)
+def _python(code: str, args: list[str], tree: Path | None, extra_env: dict[str, str] | None = None) -> str:
+    env = dict(os.environ, **(extra_env or {}))
     if tree is not None:
         env["PYTHONPATH"] = str(tree)
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, cwd=tree)
@@ -66,52 +67,48 @@ def _python(code: str, args: list[str], tree: Path | None) -> str:
     return out.stdout.strip().splitlines()[-1]
 
 
-def _descendants(root: int) -> set[int]:
-    """A process and every process below it, alive now: from each thread's `children` file where the
-    kernel has them (cheap enough for every sample), else from every process's parent in /proc."""
-    below, frontier = {root}, [root]
+def _descendants(root: int) -> dict[int, int]:
+    """A process and every process below it, alive now, with their depth below it (0: itself): from each
+    thread's `children` file where the kernel has them (cheap enough for every sample), else from every
+    process's parent in /proc."""
+    depth, frontier = {root: 0}, [root]
     try:
         while frontier:
             pid = frontier.pop()
             for tid in os.listdir(f"/proc/{pid}/task"):
                 with open(f"/proc/{pid}/task/{tid}/children") as fh:
-                    kids = {int(k) for k in fh.read().split()} - below
-                below |= kids
-                frontier.extend(kids)
-        return below
-    except FileNotFoundError as exc:  # a process that just exited, or no children files: the slow way
-        if os.path.exists(f"/proc/{root}/task/{root}/children") and str(root) not in str(exc):
-            return below
+                    for kid in (int(k) for k in fh.read().split()):
+                        if kid not in depth:
+                            depth[kid] = depth[pid] + 1
+                            frontier.append(kid)
+        return depth
+    except FileNotFoundError:
+        if os.path.exists(f"/proc/{root}/task/{root}/children"):
+            return depth  # a process that exited while read: the next sample finds the rest
     parents = {}
     for pid in filter(str.isdigit, os.listdir("/proc")):
         try:
             parents[int(pid)] = int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
         except (OSError, IndexError, ValueError):
             pass
-    below, frontier = {root}, {root}
+    depth, frontier = {root: 0}, [root]
     while frontier:
-        frontier = {p for p, pp in parents.items() if pp in frontier} - below
-        below |= frontier
-    return below
+        pid = frontier.pop()
+        for kid, parent in parents.items():
+            if parent == pid and kid not in depth:
+                depth[kid] = depth[pid] + 1
+                frontier.append(kid)
+    return depth
 
 
-def _cpu(pids: set[int], tick: float) -> float:
-    """CPU-seconds of these processes (one that has exited counts nothing): the scheduler's nanoseconds on
-    a CPU of each of their threads (/proc/PID/task/TID/schedstat), else user + system clock ticks."""
-    total = 0.0
-    for pid in pids:
-        try:
-            tasks = os.listdir(f"/proc/{pid}/task")
-            total += sum(int(open(f"/proc/{pid}/task/{t}/schedstat").read().split()[0]) for t in tasks) * 1e-9
-            continue
-        except (OSError, IndexError, ValueError):
-            pass
-        try:
-            f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-            total += (int(f[11]) + int(f[12])) / tick
-        except (OSError, IndexError, ValueError):
-            pass
-    return total
+def _cpu(pid: int, tick: float) -> float | None:
+    """CPU-seconds (user + system) of a process, its exited threads included (/proc/PID/stat); None once
+    it has exited."""
+    try:
+        f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / tick
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _at(samples: list[tuple[float, float]], t: float) -> float:
@@ -123,54 +120,65 @@ def _at(samples: list[tuple[float, float]], t: float) -> float:
 
 
 def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None) -> dict[str, Any]:
-    """`repro run` of the sweep as a whole command, watched from this process: every 10 ms the CPU of the
-    command's process tree (read from /proc, so the watching costs the command no CPU of its own); the runs' finish
-    times are their manifests' (written last). The start-up is launch to the first finished run, less
-    that run's own time."""
+    """`repro run` of the sweep as a whole command, watched from this process: every 50 ms the CPU of each
+    process of the command's tree (read from /proc; the watching takes ~0.7 ms of CPU a sample on this
+    process, not the command's); the runs' finish times are their manifests' (written last); a fresh model
+    cache (the first run of each worker compiles). The workers are the processes two levels below the
+    command (under the fork server): their CPU over the window, per worker and second, is the share of a
+    core they had, which turns mj_step's wall time into CPU; the command's whole CPU (driver, fork server,
+    workers) is the denominator of the share. Start-up: launch to the first finished run, less its time."""
     tick = os.sysconf("SC_CLK_TCK")
     with tempfile.TemporaryDirectory() as tmp:
         exp, runs = _experiment(Path(tmp), n_runs, duration), Path(tmp) / "runs"
-        env = dict(os.environ)
+        env = dict(os.environ, REPRO_MODEL_CACHE=str(Path(tmp) / "models"))
         if tree is not None:
             env["PYTHONPATH"] = str(tree)
         argv = [sys.executable, "-c", _ONE_RUN, "run", str(exp), "--out", str(runs), "--no-record", "-j", str(jobs)]
-        launched = time.time()
-        proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=tree)
-        samples, known = [], set()
-        while proc.poll() is None:
-            known |= _descendants(proc.pid)  # every sample: a worker counts from its first moment
-            samples.append((time.time(), _cpu(known, tick)))
-            time.sleep(0.01)
-        ended = time.time()
-        if proc.returncode != 0:
-            raise RuntimeError(f"benchmark sweep failed: {proc.stderr.read().strip().splitlines()[-1:]}")
+        with open(Path(tmp) / "stderr", "w+") as err:
+            launched = time.time()
+            proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, text=True, env=env, cwd=tree)
+            samples, last, depth = [], {}, {}  # (time, all CPU, workers' CPU); the last CPU seen per process
+            while proc.poll() is None:
+                depth |= _descendants(proc.pid)
+                for pid in depth:
+                    if (cpu := _cpu(pid, tick)) is not None:
+                        last[pid] = cpu  # an exited process keeps what it had used
+                samples.append((time.time(), sum(last.values()), sum(c for p, c in last.items() if depth[p] >= 2)))
+                time.sleep(0.05)
+            ended = time.time()
+            if proc.returncode != 0:
+                err.seek(0)
+                raise RuntimeError(f"benchmark sweep failed: {err.read().strip().splitlines()[-1:]}")
         finished = sorted(((m.stat().st_mtime, json.loads((m.parent / "summary.json").read_text()))
                            for m in (runs / "bench").glob("*/manifest.json")), key=lambda f: f[0])  # fmt: skip
     (t1, first), (t2, _) = finished[0], finished[-1]
-    in_window = [s for t, s in finished[1:]]  # the runs finished inside the window
+    in_window = [s for _, s in finished[1:]]  # the runs finished inside the window
     wall = t2 - t1
-    cpu = _at(samples, t2) - _at(samples, t1)
-    cores = min(1.0, cpu / (wall * jobs)) if wall > 0 else 0.0  # the share of a core each worker had
+    all_cpu = [(t, c) for t, c, _ in samples]
+    cpu = _at(all_cpu, t2) - _at(all_cpu, t1)
+    worker_cpu = _at([(t, w) for t, _, w in samples], t2) - _at([(t, w) for t, _, w in samples], t1)
+    cores = min(1.0, worker_cpu / (wall * jobs)) if wall > 0 else 0.0  # the share of a core each worker had
     physics_wall = sum(s.get("physics_wall_time_s") or 0.0 for s in in_window)
     physics_cpu = physics_wall * cores  # mj_step's CPU time, preempted as the rest of the worker was
     done = len(in_window)
     return {"runs": n_runs, "duration_s": duration, "jobs": jobs, "statuses": sorted({s["status"] for _, s in finished}),
             "mj_step_share_pct": 100 * physics_cpu / cpu if cpu > 0 else None,
             "mj_step_share_of_worker_wall_pct": 100 * physics_wall / (wall * jobs) if wall > 0 else None,
-            "steady_cpu_s": cpu, "steady_wall_s": wall, "core_share": cores, "mj_step_cpu_s": physics_cpu,
-            "runs_per_s": done / wall if wall > 0 else None,
+            "steady_cpu_s": cpu, "workers_cpu_s": worker_cpu, "steady_wall_s": wall, "core_share": cores,
+            "mj_step_cpu_s": physics_cpu, "runs_per_s": done / wall if wall > 0 else None,
             # what a run costs in CPU: the rate that does not depend on how busy the machine was
             "cpu_per_run_ms": 1000 * cpu / max(1, done),
             "runs_per_cpu_s": done / cpu if cpu > 0 else None,
             # launching the command, its imports, the pool: until the first run finished, less that run's time
             "startup_s": (t1 - launched) - first["wall_time_s"],
-            "startup_cpu_s": _at(samples, t1) - first["wall_time_s"] * cores,
+            "startup_cpu_s": _at(all_cpu, t1) - first["wall_time_s"] * cores,
             "samples": len(samples), "total_wall_s": ended - launched}  # fmt: skip
 
 
 def per_run(n_runs: int, duration: float, tree: Path | None = None) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
-        rows = json.loads(_python(_PER_RUN, [str(_experiment(Path(tmp), n_runs + 1, duration))], tree))[1:]
+        rows = json.loads(_python(_PER_RUN, [str(_experiment(Path(tmp), n_runs + 1, duration))], tree,
+                                  {"REPRO_MODEL_CACHE": str(Path(tmp) / "models")}))[1:]  # the first compiles
     # mj_step's CPU time in a run: its wall time, scaled by the share of a core the run had
     return {"runs": n_runs, "duration_s": duration,
             "overhead_wall_ms": 1000 * statistics.median(w - p for w, _, p in rows),
@@ -181,17 +189,26 @@ def per_run(n_runs: int, duration: float, tree: Path | None = None) -> dict[str,
 
 
 def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
-    """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats)."""
-    walls, cpus = [], []
+    """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats), twice
+    per repeat on a fresh model cache: cold (it compiles the model: what the first run after a code
+    change costs) and warm (it loads it)."""
+    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": []}
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / "runs")], tree)
-            walls.append(time.perf_counter() - t0)
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
-    return {"repeats": repeats, "wall_s": statistics.median(walls), "cpu_s": statistics.median(cpus)}
+            for case in ("cold", "warm"):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree,
+                        {"REPRO_MODEL_CACHE": str(Path(tmp) / "models")})
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                times[case].append((time.perf_counter() - t0,
+                                    after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
+    out: dict[str, Any] = {"repeats": repeats}
+    for case, rows in times.items():
+        out[f"{case}_wall_s"] = statistics.median(w for w, _ in rows)
+        out[f"{case}_cpu_s"] = statistics.median(c for _, c in rows)
+    out["wall_s"], out["cpu_s"] = out["warm_wall_s"], out["warm_cpu_s"]
+    return out
 
 
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:

@@ -85,4 +85,5 @@ def print_sweep(s: dict[str, Any], console: Console) -> None:
                   f"{p['overhead_cpu_ms']:.1f} ms CPU, {p['overhead_wall_ms']:.1f} ms wall (run {p['run_cpu_ms']:.1f} ms "
                   f"CPU, mj_step {p['mj_step_ms']:.1f} ms wall)")  # fmt: skip
     console.print(f"one run as a process (repro run flat-trot --no-record, median of {o['repeats']}): "
-                  f"{o['wall_s']:.2f} s wall, {o['cpu_s']:.2f} s CPU")  # fmt: skip
+                  f"{o['warm_wall_s']:.2f} s wall, {o['warm_cpu_s']:.2f} s CPU with its compiled model on disk; "
+                  f"{o['cold_wall_s']:.2f} s wall, {o['cold_cpu_s']:.2f} s CPU compiling it")  # fmt: skip

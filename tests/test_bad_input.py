@@ -180,3 +180,17 @@ def test_yaml_1_2_floats_are_numbers():
     data, _ = parse_yaml("a: [1e-3, 1.0e12, -2E+2, 1.5, 3, 1e, .inf]\n", "s")
     assert data["a"] == [0.001, 1e12, -200.0, 1.5, 3, "1e", float("inf")]
     assert [type(v) for v in data["a"][:5]] == [float, float, float, float, int]
+
+
+def test_the_first_wrong_field_in_the_file_s_order_is_the_one_named():
+    """Two wrong scalars in one section: the message names the first as written (the validator's
+    per-class cache must not reorder them)."""
+    from pydantic import ValidationError
+
+    from repro.config.schema import RobotConfig
+
+    for data, first in (({"shin_mass": True, "trunk_length": "x"}, "shin_mass"),
+                        ({"trunk_length": "x", "shin_mass": True}, "trunk_length")):  # fmt: skip
+        with pytest.raises(ValidationError) as info:
+            RobotConfig.model_validate(data)
+        assert str(info.value).splitlines()[1].strip().startswith(f"{first}: Input should be a number")

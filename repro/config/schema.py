@@ -65,10 +65,10 @@ class Strict(BaseModel):
         if not isinstance(data, dict):
             return data
         kinds_of = _field_kinds(cls)
-        for name, kinds in kinds_of.items():
-            if name not in data:
+        for name, value in data.items():  # in the input's order: the first wrong field is the one reported
+            kinds = kinds_of.get(name) if isinstance(name, str) else None
+            if kinds is None:
                 continue
-            value = data[name]
             problem = None
             if isinstance(kinds, tuple):  # a tuple field: the kinds of each element
                 if isinstance(value, (list, tuple)):

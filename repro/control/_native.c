@@ -26,6 +26,8 @@
 #include <Python.h>
 #include <math.h>
 #include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -436,8 +438,14 @@ static MjFunction mj_function(void *address) {
  * bindings do. The handler is installed only around our calls and restored after. */
 static _Thread_local jmp_buf *loop_escape;
 static _Thread_local char loop_message[1024];
+static ErrorHandler loop_previous; /* the handler ours replaced (process-wide, as mju_user_error is) */
 
 static void loop_error(const char *msg) {
+    if (loop_escape == NULL) { /* an error on a thread that is not in one of our calls: not ours to catch */
+        if (loop_previous != NULL) loop_previous(msg);
+        fprintf(stderr, "MuJoCo error outside repro's C loop: %s\n", msg);
+        abort(); /* MuJoCo's handler must not return */
+    }
     snprintf(loop_message, sizeof loop_message, "%s", msg);
     longjmp(*loop_escape, 1);
 }
@@ -514,6 +522,7 @@ static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     s->physics = 0.0;
     int code;
     loop_escape = &escape;
+    if (saved != loop_error) loop_previous = saved;
     *handler = loop_error;
     if (setjmp(escape) == 0) code = loop_steps(c, s, k1);
     else code = LOOP_ERROR;
@@ -546,6 +555,7 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     jmp_buf escape, *outer = loop_escape;
     int failed = 0;
     loop_escape = &escape;
+    if (saved != loop_error) loop_previous = saved;
     *handler = loop_error;
     if (setjmp(escape) == 0) {
         for (long k = 0; k < n; k++) {

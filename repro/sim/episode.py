@@ -29,7 +29,8 @@ from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.models import scene_model
 from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
 from repro.sim.engines import make_engine
-from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop, mujoco_functions
+from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop
+from repro.sim.native_loop import applies as native_loop_applies
 from repro.sim.physics import EpisodePhysics
 from repro.sim.steppers import UNSTABLE, FallTest, make_step
 from repro.sim.timeseries import FrameOf, StepLog, timeseries_arrays
@@ -117,7 +118,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     engine = make_engine(cfg.physics.engine, m, d, terrain, physics.ids.contact_sensors)
     # the C loop where the C step runs on MuJoCo (repro.sim.native_loop); this file's loop is its reference
     native = None
-    if step.backend == "native" and cfg.physics.engine == "mujoco" and mujoco_functions()[0] is not None:
+    if native_loop_applies(step, engine, m):
         native = NativeLoop(step, m, d, substeps, inner_rows, inner, switch, late, pushes, trunk_force)
     physics_time = 0.0
     perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself

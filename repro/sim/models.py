@@ -9,9 +9,10 @@ the compiler would have). The drawn conditions are then applied as before (repro
 
 A compiled structure is also kept on disk (MuJoCo's binary model, `.mjb`, ~2 MB with the textures, in
 $REPRO_MODEL_CACHE, by default ~/.cache/repro/models; `off` keeps none), in a folder per simulation code
-version and MuJoCo version, named by the structure: a new process (a worker, `repro run` of one run)
-loads it instead of importing dm_control and compiling. A file that does not load is compiled again
-and replaced; any folder can be deleted at any time.
+version, MuJoCo version and dm_control version, named by the structure, with its sha256 beside it: a new
+process (a worker, `repro run` of one run) loads it instead of importing dm_control and compiling. A file
+that does not match its digest or does not load is compiled again and replaced; any folder can be
+deleted at any time.
 
 tests/test_models.py checks every array of the model and whole episodes against fresh compiles, bit for
 bit, for flat, uneven and randomized runs, from memory and from disk.
@@ -20,6 +21,7 @@ bit, for flat, uneven and randomized runs, from memory and from disk.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import json
 import math
@@ -135,16 +137,39 @@ def disk_path(key: str, cfg: RunConfig) -> Path | None:
     if folder is None or cfg.terrain.kind not in (*HEIGHT_GRIDS, "plane"):
         return None
     name = hashlib.sha256(key.encode()).hexdigest()[:32]
-    return folder / f"{code_version()}-mujoco-{mujoco.__version__}" / f"{name}.mjb"  # a folder per version: deletable
+    # a folder per version of what writes a model (our code, dm_control's MJCF, MuJoCo's compiler): deletable
+    return folder / f"{code_version()}-mujoco-{mujoco.__version__}-dm_control-{_dm_control_version()}" / f"{name}.mjb"
+
+
+@functools.lru_cache(maxsize=1)
+def _dm_control_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("dm-control")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+_DIGEST = 16  # hex digits of the file's sha256, kept in a line beside it
 
 
 def _load(path: Path | None) -> mujoco.MjModel | None:
+    """The model of a file whose bytes hash to its recorded digest (`<name>.mjb.sha256`), else None: a file
+    damaged on disk or half replaced is compiled again, never loaded."""
     if path is None or not path.is_file():
         return None
     try:
+        data, digest = path.read_bytes(), _digest_path(path).read_text().strip()
+        if hashlib.sha256(data).hexdigest()[:_DIGEST] != digest:
+            return None
         return mujoco.MjModel.from_binary_path(str(path))
-    except Exception:  # damaged or from another build: compiled again and replaced
+    except Exception:  # noqa: BLE001 (unreadable, or from another build: compiled again and replaced)
         return None
+
+
+def _digest_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
 
 
 def _save(path: Path | None, model: mujoco.MjModel) -> None:
@@ -152,13 +177,18 @@ def _save(path: Path | None, model: mujoco.MjModel) -> None:
     cannot be written keeps nothing (the cache is an optimisation, never an error)."""
     if path is None:
         return
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    unique = f"tmp-{os.getpid()}-{os.urandom(6).hex()}"  # writers on other hosts may share the folder
+    tmp, tmp_digest = path.with_name(f".{path.name}.{unique}"), path.with_name(f".{path.name}.sha256.{unique}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         mujoco.mj_saveModel(model, str(tmp), None)
+        tmp_digest.write_text(hashlib.sha256(tmp.read_bytes()).hexdigest()[:_DIGEST] + "\n")
+        # the digest first: a reader between the two renames sees the old file and the new digest, and compiles
+        os.replace(tmp_digest, _digest_path(path))
         os.replace(tmp, path)
     except Exception:  # noqa: BLE001 (an unwritable folder, a full disk: the run compiles next time)
         tmp.unlink(missing_ok=True)
+        tmp_digest.unlink(missing_ok=True)
 
 
 def _entry(model: mujoco.MjModel, surface: TerrainSurface) -> _Compiled:

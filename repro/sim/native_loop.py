@@ -31,23 +31,48 @@ DONE, FELL, PYTHON, DIVERGED, ERROR = (table.LOOP_CODES[k] for k in
 LIBRARY_PATTERNS = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
 
 
-@lru_cache(maxsize=1)
-def mujoco_functions() -> tuple[dict[str, int] | None, str]:
-    """Addresses of mj_step, mj_kinematics and mju_user_error in the bindings' libmujoco, or None and why not."""
+def _bindings_library() -> str | None:
+    """The libmujoco this process has loaded (the bindings' own; Linux: /proc/self/maps), else the one
+    file beside the bindings, else None."""
+    try:
+        with open("/proc/self/maps") as fh:
+            mapped = {line.split(None, 5)[5].strip() for line in fh if "libmujoco" in line and len(line.split(None, 5)) == 6}
+        if len(mapped) == 1:
+            return mapped.pop()
+    except OSError:
+        pass
     folder = os.path.dirname(mujoco.__file__)
     paths = sorted(p for pattern in LIBRARY_PATTERNS for p in glob.glob(os.path.join(folder, pattern)))
-    if not paths:
-        return None, f"no MuJoCo library beside the bindings in {folder}"
+    return paths[0] if len(paths) == 1 else None
+
+
+@lru_cache(maxsize=1)
+def mujoco_functions() -> tuple[dict[str, int] | None, str]:
+    """Addresses of mj_step, mj_kinematics and mju_user_error in the bindings' libmujoco, or None and why not
+    (then the Python loop runs). The library must be the one loaded and report the bindings' version."""
+    path = _bindings_library()
+    if path is None:
+        return None, f"cannot tell which MuJoCo library the bindings in {os.path.dirname(mujoco.__file__)} use"
     try:
-        lib = ctypes.CDLL(paths[0])
+        lib = ctypes.CDLL(path)
+        lib.mj_versionString.restype = ctypes.c_char_p
+        if lib.mj_versionString().decode() != mujoco.mj_versionString():
+            return None, f"{path} is MuJoCo {lib.mj_versionString().decode()}, the bindings {mujoco.mj_versionString()}"
         addresses = {
             "mj_step": ctypes.cast(lib.mj_step, ctypes.c_void_p).value,
             "mj_kinematics": ctypes.cast(lib.mj_kinematics, ctypes.c_void_p).value,
             "user_error": ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mju_user_error")),
         }
     except (OSError, AttributeError, ValueError) as exc:
-        return None, f"cannot use {paths[0]}: {exc}"
+        return None, f"cannot use {path}: {exc}"
     return addresses, ""
+
+
+def applies(step: Any, engine: Any, m: mujoco.MjModel) -> bool:
+    """Whether the C loop runs this episode: the C step, MuJoCo's own mj_step as the engine's step, the
+    library found, at most MAX_NU actuators."""
+    return (getattr(step, "backend", None) == "native" and engine.step is mujoco.mj_step
+            and m.nu <= table.MAX_NU and mujoco_functions()[0] is not None)  # fmt: skip
 
 
 class NativeLoop:
@@ -59,10 +84,14 @@ class NativeLoop:
 
         functions, why = mujoco_functions()
         assert functions is not None, why
+        rows = step.log.buffer.shape[0]  # the C side checks k against the log's rows: every buffer has them
         assert inner_rows.flags.c_contiguous and inner_rows.dtype == np.float64
+        assert inner_rows.shape == (rows, inner, m.nsensordata), (inner_rows.shape, rows, inner)
         assert trunk_force.flags.c_contiguous and trunk_force.shape == (3,)
+        assert m.nu <= table.MAX_NU  # applies(): the Python loop runs otherwise
         if pushes is not None:
             pushes = np.ascontiguousarray(pushes, dtype=np.float64)
+            assert pushes.shape == (rows, 3), pushes.shape
         self._native, self._ctx, self._m = _native, step.ctx, m
         self._keep = (step, m, d, inner_rows, pushes, trunk_force)  # the C side holds their addresses
         params = {

@@ -67,6 +67,7 @@ def __getattr__(name: str) -> Any:
     class QuadrupedPhysics(_Named, mjcf.Physics):
         __doc__ = __getattr__.__doc__
         __module__ = __name__
+        __qualname__ = "QuadrupedPhysics"  # found again by name (pickling) as a module-level class
 
     globals()[name] = QuadrupedPhysics
     return QuadrupedPhysics

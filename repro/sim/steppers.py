@@ -210,6 +210,7 @@ class NativeStep:
                  controller: GaitController, rng: np.random.Generator, log: StepLog):  # fmt: skip
         assert _native is not None
         self.reference = PythonStep(cfg, physics, terrain, controller, rng, log)
+        self.log = log
         self.controller = controller
         # liftoff_offset[4], was_swing[4] of CycloidSwing: one copy, shared with the reference step
         self.state = np.zeros(8)

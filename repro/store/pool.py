@@ -2,15 +2,17 @@
 
 Standard library only, so that `repro run` can start the server first thing, before its own imports
 and the sweep's planning (~0.7 s of the server's imports then overlap them on another core). The
-server also imports the main module once (`__main__` in the preload), which each worker would
-otherwise import again after its fork (the `repro` script: the CLI, typer).
+server also imports the CLI: each worker runs the main module again after its fork (multiprocessing's
+spawn preparation), and for the `repro` script that is `from repro.cli import main`, which then finds
+the module imported. (`"__main__"` in the preload would not do it on CPython 3.11: the fork server is
+never given the main module's path.)
 """
 
 from __future__ import annotations
 
 from multiprocessing import get_context
 
-PRELOAD = ["__main__", "repro.store.execute", "repro.sim.episode"]
+PRELOAD = ["repro.store.execute", "repro.sim.episode", "repro.cli"]
 
 
 def pool_context():
