@@ -60,11 +60,6 @@ def run(
 
     if "mujoco" not in sys.modules:  # runs never render: no OpenGL backend to import (here and in the workers)
         os.environ["MUJOCO_GL"] = "disable"
-    if executor == "local" and (jobs is None or jobs > 1) and (os.cpu_count() or 1) > 1:
-        from repro.store.pool import looks_like_a_sweep, start_fork_server
-
-        if looks_like_a_sweep(experiment, seeds):  # the workers' imports beside this process's and its planning
-            start_fork_server()
     from repro.api import Interrupted, run_experiment
     from repro.config.experiment import MAX_RUNS
     from repro.config.files import ConfigError

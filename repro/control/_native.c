@@ -368,6 +368,13 @@ static const char *CAPSULE = "repro.control._native.Ctx";
 
 static void ctx_free(PyObject *capsule) { PyMem_Free(PyCapsule_GetPointer(capsule, CAPSULE)); }
 
+/* A capsule owning `p` (NULL: the parse failed, the error is set); `mem` is freed whenever no capsule owns it. */
+static PyObject *owned_capsule(void *p, void *mem, const char *name, PyCapsule_Destructor destructor) {
+    PyObject *capsule = p == NULL ? NULL : PyCapsule_New(p, name, destructor);
+    if (capsule == NULL) PyMem_Free(mem);
+    return capsule;
+}
+
 /* create(params: dict) -> capsule. Pointers are ints (ndarray.ctypes.data) the caller keeps alive. */
 static PyObject *create(PyObject *self, PyObject *params) {
     if (!PyDict_Check(params)) { PyErr_SetString(PyExc_TypeError, "create() takes a dict"); return NULL; }
@@ -382,10 +389,7 @@ static PyObject *create(PyObject *self, PyObject *params) {
         PyErr_SetString(PyExc_ValueError, "native controller: a log row is shorter than the state and 29 control columns");
         bad = 1;
     }
-    if (bad) { PyMem_Free(c); return NULL; }
-    PyObject *capsule = PyCapsule_New(c, CAPSULE, ctx_free);
-    if (capsule == NULL) PyMem_Free(c);
-    return capsule;
+    return owned_capsule(bad ? NULL : c, c, CAPSULE, ctx_free);
 }
 
 static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -450,6 +454,27 @@ static void loop_error(const char *msg) {
     longjmp(*loop_escape, 1);
 }
 
+/* Our handler and escape point for the length of one call into libmujoco (setjmp stays in the caller,
+ * whose frame must live while the escape point is set): installed, then restored as they were. */
+typedef struct {
+    ErrorHandler *handler, saved;
+    jmp_buf *outer;
+} Guard;
+
+static void guard_on(Guard *g, const LoopState *s, jmp_buf *escape) {
+    g->handler = (ErrorHandler *)s->p.user_error;
+    g->saved = *g->handler;
+    g->outer = loop_escape;
+    loop_escape = escape;
+    if (g->saved != loop_error) loop_previous = g->saved;
+    *g->handler = loop_error;
+}
+
+static void guard_off(const Guard *g) {
+    *g->handler = g->saved;
+    loop_escape = g->outer;
+}
+
 static double monotonic_seconds(void) { /* time.perf_counter's clock */
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
@@ -498,10 +523,7 @@ static PyObject *loop_create(PyObject *self, PyObject *params) {
         PyErr_SetString(PyExc_ValueError, "native loop: a MuJoCo function, the model or the data is missing");
         bad = 1;
     }
-    if (bad) { PyMem_Free(s); return NULL; }
-    PyObject *capsule = PyCapsule_New(s, LOOP_CAPSULE, loop_free);
-    if (capsule == NULL) PyMem_Free(s);
-    return capsule;
+    return owned_capsule(bad ? NULL : s, s, LOOP_CAPSULE, loop_free);
 }
 
 /* run(ctx, loop, k0, k1) -> (k, code, physics seconds of this call, error message or None) */
@@ -516,18 +538,15 @@ static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         PyErr_Format(PyExc_IndexError, "steps %ld..%ld outside the log's %ld rows", k0, k1, c->n_rows);
         return NULL;
     }
-    ErrorHandler *handler = (ErrorHandler *)s->p.user_error, saved = *handler;
-    jmp_buf escape, *outer = loop_escape;
+    Guard guard;
+    jmp_buf escape;
     s->k = k0;
     s->physics = 0.0;
     int code;
-    loop_escape = &escape;
-    if (saved != loop_error) loop_previous = saved;
-    *handler = loop_error;
+    guard_on(&guard, s, &escape);
     if (setjmp(escape) == 0) code = loop_steps(c, s, k1);
     else code = LOOP_ERROR;
-    *handler = saved;
-    loop_escape = outer;
+    guard_off(&guard);
     if (code == LOOP_ERROR) return Py_BuildValue("(lids)", s->k, code, s->physics, loop_message);
     return Py_BuildValue("(lidO)", s->k, code, s->physics, Py_None);
 }
@@ -551,12 +570,10 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     }
     MjFunction kinematics = mj_function(s->p.mj_kinematics);
-    ErrorHandler *handler = (ErrorHandler *)s->p.user_error, saved = *handler;
-    jmp_buf escape, *outer = loop_escape;
+    Guard guard;
+    jmp_buf escape;
     int failed = 0;
-    loop_escape = &escape;
-    if (saved != loop_error) loop_previous = saved;
-    *handler = loop_error;
+    guard_on(&guard, s, &escape);
     if (setjmp(escape) == 0) {
         for (long k = 0; k < n; k++) {
             memcpy(qpos, c->log + k * c->row, (size_t)c->nq * sizeof(double));
@@ -565,8 +582,7 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             memcpy(frames + k * 9, xmat, 9 * sizeof(double));
         }
     } else failed = 1;
-    *handler = saved;
-    loop_escape = outer;
+    guard_off(&guard);
     if (failed) return PyUnicode_FromString(loop_message);
     Py_RETURN_NONE;
 }

@@ -29,10 +29,15 @@ from repro.store.pool import pool_context, start_fork_server
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
 
 
-def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
-    # the metrics read the episode's column arrays (the DataFrames' own columns) when it has them
+def tables(result) -> tuple[Any, Any]:
+    """(timeseries, contacts) of an episode as its column arrays where it has them (the DataFrames' own
+    columns, which the metrics and the parquet writer read without building the frames), else its frames."""
     ts = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
-    contacts = result.contacts if result.contacts_arrays is None else result.contacts_arrays
+    return ts, result.contacts if result.contacts_arrays is None else result.contacts_arrays
+
+
+def build_summary(experiment: str, cfg: RunConfig, result, axes: dict[str, Any]) -> dict[str, Any]:
+    ts, contacts = tables(result)
     t = ts["t_s"]
     sim_time = float(t[len(t) - 1] + cfg.physics.substeps * cfg.physics.timestep) if len(t) else 0.0
     summary: dict[str, Any] = {
@@ -91,14 +96,13 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path
-        contacts = result.contacts if result.contacts_arrays is None else result.contacts_arrays
+        timeseries, contacts = tables(result)
         writers: dict[str, Callable[[Path], None]] = {CONTACTS_FILE: functools.partial(write_parquet, contacts)}
         if recorder:
             writers[RECORDING_FILE] = functools.partial(recorder, result, summary)
         # which control step ran (Python reference or its bit-identical C twin, repro.sim.steppers)
         prov = provenance(started) | {"control_backend": result.backend, "control_backend_reason": result.backend_reason,
                                       "engine": result.engine}
-        timeseries = result.timeseries if result.timeseries_arrays is None else result.timeseries_arrays
         store.write_run(experiment, cfg, timeseries, summary, prov, writers)
         return summary
     except Exception as exc:  # a bug or an unexpected failure: recorded, not cached, the sweep goes on
