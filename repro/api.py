@@ -130,14 +130,19 @@ def run_experiment(
             finished = sum(1 for r in planned if (store.run_dir(r.experiment, run_id(r.config)) / MANIFEST_FILE).is_file())
             _write_summaries(store, experiments, planned)
             raise Interrupted(finished, len(planned)) from None
-    _write_summaries(store, experiments, planned)
+    _write_summaries(store, experiments, planned, outcomes)
     return list(outcomes.values())
 
 
-def _write_summaries(store: RunStore, experiments: list[ExperimentConfig], planned: list[PlannedRun]) -> None:
+def _write_summaries(store: RunStore, experiments: list[ExperimentConfig], planned: list[PlannedRun],
+                     outcomes: dict[str, ExperimentOutcome] | None = None) -> None:  # fmt: skip
+    """Each experiment's table: of the summaries in hand after a whole sweep (every reused run was verified
+    when it was planned, a new one is in the store unless it failed with an error, which is not kept),
+    else (interrupted) of what the store holds, verified."""
     for exp in experiments:
         ids = {run_id(r.config) for r in planned if r.experiment == exp.name}
-        write_experiment_summary(store, exp.name, ids)
+        kept = None if outcomes is None else [s for s in outcomes[exp.name].summaries if s.get("status") != "error"]
+        write_experiment_summary(store, exp.name, ids, kept)
 
 
 def recorder():

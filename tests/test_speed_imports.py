@@ -1,6 +1,6 @@
 """Issue 20: what a command imports before it needs it. A sweep's driver (repro.api, the CLI) imports no
 pandas, no MuJoCo or dm_control, no plotting or recording library: the workers preload the simulation, and
-pandas is imported where a table is built (the experiment's summary, a report)."""
+pandas is imported where a frame is read (a report); the experiment's summary table is written without it."""
 
 from __future__ import annotations
 
@@ -70,3 +70,22 @@ assert s["status"] == "ok", s.get("traceback")
 """
     _imported_by(code)
     assert len(list(tmp_path.glob("mini/*/manifest.json"))) == 1
+
+
+def test_one_run_as_a_command_runs_without_pandas(tmp_path):
+    """`repro run` of one run, with pandas made unimportable: the experiment's summary table is written
+    without it (repro.store.summary_table), and the files read back with pandas."""
+    import pandas as pd
+
+    code = f"""
+sys.modules["pandas"] = None
+from repro.cli import main
+sys.argv = ["repro", "run", "flat-trot", "--no-record", "--duration", "0.3", "--out", {str(tmp_path)!r}]
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+"""
+    _imported_by(code)
+    assert pd.read_csv(tmp_path / "flat-trot" / "summary.csv")["status"].tolist() == ["ok"]
+    assert pd.read_parquet(tmp_path / "flat-trot" / "summary.parquet")["status"].tolist() == ["ok"]

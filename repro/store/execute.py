@@ -8,6 +8,7 @@ complete run folder and returns its summary. Results do not depend on the number
 from __future__ import annotations
 
 import functools
+import json
 import os
 import traceback
 from collections.abc import Callable
@@ -27,6 +28,7 @@ from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
 from repro.store.pool import pool_context, start_fork_server
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
+from repro.store.summary_table import table_rows, write_summary_tables
 
 
 def tables(result) -> tuple[Any, Any]:
@@ -224,36 +226,23 @@ def _ignore_sigint() -> None:
 
 def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per run, flattened for analysis, in a stable order (independent of completion order)."""
-    rows = []
-    for s in summaries:
-        row = {k: v for k, v in s.items() if k not in ("terrain", "axes", "traceback", "conditions")}
-        for k, v in (s.get("conditions") or {}).items():
-            row[f"cond_{k}"] = v
-        for k, v in (s.get("terrain") or {}).items():
-            row[f"terrain_{k}"] = v
-        for k, v in (s.get("axes") or {}).items():
-            row[f"axis_{k}"] = v if not isinstance(v, (list, dict)) else str(v)
-        rows.append(row)
     import pandas as pd
 
-    df = pd.DataFrame(rows)
-    if len(df):
-        df = df.sort_values("run_id", kind="stable").reset_index(drop=True)
-    return df
+    return pd.DataFrame(table_rows(summaries))
 
 
-def write_experiment_summary(store: RunStore, experiment: str, expected_ids: set[str]) -> pd.DataFrame:
-    """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace)."""
-    summaries = store.experiment_summaries(experiment, expected_ids)  # complete (verified) runs only
-    df = summary_table(summaries)
-    folder = store.root / experiment
-    folder.mkdir(parents=True, exist_ok=True)
-    for name, write in (("summary.csv", lambda p: df.to_csv(p, index=False)),
-                        ("summary.parquet", lambda p: df.to_parquet(p, index=False))):  # fmt: skip
-        tmp = folder / f".{name}.tmp-{os.getpid()}"
-        write(tmp)
-        os.replace(tmp, folder / name)
-    return df
+def write_experiment_summary(store: RunStore, experiment: str, expected_ids: set[str],
+                             summaries: list[dict[str, Any]] | None = None) -> None:  # fmt: skip
+    """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace): of the
+    `summaries` in hand when the caller has every complete run's (a sweep's driver: the reused runs were
+    verified when it planned, the new ones it has just been given), else of the store's complete runs,
+    each verified."""
+    if summaries is None:
+        summaries = store.experiment_summaries(experiment, expected_ids)  # complete (verified) runs only
+    else:  # as a run folder's summary.json reads back (a tuple is a list there, say)
+        by_id = {s["run_id"]: s for s in summaries if s["run_id"] in expected_ids}  # a run planned twice: one row
+        summaries = [json.loads(json.dumps(s)) for s in by_id.values()]
+    write_summary_tables(table_rows(summaries), store.root / experiment)
 
 
 def is_failure(summary: dict[str, Any]) -> bool:

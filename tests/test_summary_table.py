@@ -1,0 +1,79 @@
+"""The experiment summary table written without pandas (repro.store.summary_table) is pandas' own table:
+the CSV byte for byte DataFrame.to_csv, the parquet read back as the same frame. And a sweep's table from
+the summaries its driver holds equals the one read back from the verified run folders."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from repro.api import run_experiment
+from repro.store.execute import summary_table, write_experiment_summary
+from repro.store.runstore import RunStore
+from repro.store.summary_table import table_rows, write_summary_tables
+
+ROWS = [  # every kind of column pandas types on its own: gaps (None and a missing key), NaN, inf, quoting
+    {"run_id": "b", "i": 1, "f": 0.1, "i_gap": 3, "b": True, "b_gap": None, "s": "ok", "s_gap": "x,\"y\"",
+     "none": None, "mix": 2, "big": 1e16, "tiny": 1e-05},
+    {"run_id": "a", "i": -7, "f": math.nan, "i_gap": None, "b": False, "b_gap": True, "s": "fell", "none": None,
+     "mix": 2.5, "big": -math.inf, "tiny": 123456789012345680.0, "late": "only here"},
+    {"run_id": "c", "i": 0, "f": 1.0, "b": True, "b_gap": False, "s": "", "s_gap": None, "none": None, "mix": math.nan,
+     "big": 5e-324, "tiny": 0.30000000000000004},
+]  # fmt: skip
+
+
+def _pandas_files(rows: list[dict]) -> tuple[str, pd.DataFrame]:
+    df = pd.DataFrame(rows)
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    buf.seek(0)
+    return df.to_csv(index=False), pd.read_parquet(buf)
+
+
+@pytest.mark.parametrize("rows", [ROWS, ROWS[:1], [{"run_id": "z", "x": np.float64(0.5), "y": [1, 2]}],
+                                  [{"run_id": "a", "v": np.int64(2)}, {"run_id": "b"}], []])  # fmt: skip
+def test_tables_are_pandas_own(tmp_path: Path, rows: list[dict]) -> None:
+    write_summary_tables(rows, tmp_path)
+    csv_text, parquet_frame = _pandas_files(rows)
+    assert (tmp_path / "summary.csv").read_text() == csv_text
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "summary.parquet"), parquet_frame)
+    if rows:
+        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "summary.csv"), pd.read_csv(io.StringIO(csv_text)))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.csv", "summary.parquet"]  # no temporaries
+
+
+def test_rows_are_flattened_and_ordered_by_run_id() -> None:
+    summaries = [{"run_id": "b", "terrain": {"kind": "uneven"}, "axes": {"seed": 1, "gains": [1, 2]},
+                  "conditions": {"latency_s": 0.0}, "traceback": "..."},
+                 {"run_id": "a", "axes": {"seed": 0}}]  # fmt: skip
+    rows = table_rows(summaries)
+    assert [r["run_id"] for r in rows] == ["a", "b"]
+    assert rows[1] == {"run_id": "b", "cond_latency_s": 0.0, "terrain_kind": "uneven", "axis_seed": 1,
+                       "axis_gains": "[1, 2]"}  # fmt: skip
+
+
+def test_a_sweeps_table_from_the_summaries_in_hand_is_the_stores(tmp_path: Path) -> None:
+    out = tmp_path / "runs"
+    exp = tmp_path / "mixed.yaml"  # drawn conditions, two controllers
+    exp.write_text("name: mixed\nbase: {terrain: uneven, duration: 0.6, stats_start: 0.1, randomize: nominal}\n"
+                   "sweep:\n  seed: [0, 1]\n  controller.name: [proposed, vmc_fixed_swing]\n")  # fmt: skip
+    run_experiment(str(exp), out, jobs=1, record=False)
+    written = {name: (out / "mixed" / name).read_bytes() for name in ("summary.csv", "summary.parquet")}
+    store = RunStore(out)
+    ids = set(store.run_ids("mixed"))
+    assert len(ids) == 4
+    write_experiment_summary(store, "mixed", ids)  # from the verified run folders
+    assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]
+    assert (out / "mixed" / "summary.parquet").read_bytes() == written["summary.parquet"]
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "mixed" / "summary.parquet"),
+                                  summary_table(store.experiment_summaries("mixed")))  # fmt: skip
+    # a second run reuses every run: its table is the same again
+    run_experiment(str(exp), out, jobs=1, record=False)
+    assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]
+
