@@ -16,7 +16,8 @@ measures another checkout the same way, for before/after figures in one session)
   of a whole run (simulate, summarise, write its folder) outside mj_step, median, wall and CPU (mj_step's
   CPU estimated from its wall time by the run's CPU/wall ratio).
 - `one_run`: `repro run flat-trot --no-record` as a whole process (a fresh store), wall and CPU, on a cold
-  model cache (it compiles) and then a warm one (it loads the compiled model).
+  model cache (it compiles) and then a warm one (it loads the compiled model), and warm again with
+  Python's bytecode cache on (this machine turns it off: PYTHONDONTWRITEBYTECODE=1).
 """
 
 from __future__ import annotations
@@ -189,20 +190,28 @@ def per_run(n_runs: int, duration: float, tree: Path | None = None) -> dict[str,
 
 
 def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
-    """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats), twice
-    per repeat on a fresh model cache: cold (it compiles the model: what the first run after a code
-    change costs) and warm (it loads it)."""
-    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": []}
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            for case in ("cold", "warm"):
-                before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t0 = time.perf_counter()
-                _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree,
-                        {"REPRO_MODEL_CACHE": str(Path(tmp) / "models")})
-                after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                times[case].append((time.perf_counter() - t0,
-                                    after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
+    """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats), three
+    times per repeat on a fresh model cache: cold (it compiles the model: what the first run after a code
+    change costs), warm (it loads it), and warm with Python's bytecode cache on. This machine sets
+    PYTHONDONTWRITEBYTECODE=1, so every process compiles repro's own modules from source (~0.12 s); a
+    default Python caches them, here in a bytecode folder of the bench's own (PYTHONPYCACHEPREFIX), filled
+    by one process before the repeats."""
+    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_bytecode": []}
+    with tempfile.TemporaryDirectory() as pyc:
+        bytecode = {"PYTHONPYCACHEPREFIX": pyc, "PYTHONDONTWRITEBYTECODE": ""}
+        with tempfile.TemporaryDirectory() as tmp:  # fills the bytecode folder
+            _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", tmp], tree,
+                    {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), **bytecode})  # fmt: skip
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                for case in times:
+                    env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), **(bytecode if case == "warm_bytecode" else {})}
+                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    t0 = time.perf_counter()
+                    _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree, env)
+                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    times[case].append((time.perf_counter() - t0,
+                                        after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
     out: dict[str, Any] = {"repeats": repeats}
     for case, rows in times.items():
         out[f"{case}_wall_s"] = statistics.median(w for w, _ in rows)
