@@ -182,6 +182,38 @@ def test_terrain_heights_of_arrays(c, rng):
     assert heights_at(flat, np.zeros(3), np.ones(3)).tolist() == [0.07] * 3
 
 
+def test_terrain_noise(c, rng):
+    """_native.fbm (through native_loop.grid_noise) against terrain._fbm, the array version, bit for bit:
+    the defaults and drawn grids, octaves and seeds, the JS transliteration's reference too; where an index
+    would leave the permutation (many octaves) it declines, and the array version raises IndexError."""
+    from repro.model import terrain
+    from repro.sim.native_loop import grid_noise
+    from test_terrain import _js_proto_heights
+
+    cases = [(50, 50, 3, 0), (50, 50, 3, 12345), (2, 2, 1, 1), (1, 7, 2, 3)]
+    cases += [(int(a), int(b), int(o), int(s)) for a, b, o, s in zip(rng.integers(1, 90, 12), rng.integers(1, 90, 12),
+                                                                      rng.integers(1, 8, 12), rng.integers(0, 2**31, 12))]  # fmt: skip
+    dirs = terrain.webots_directions()
+    for x_dim, y_dim, octaves, seed in cases:
+        perm = terrain.webots_permutation(seed)
+        x = (np.arange(x_dim - 1, -1, -1, dtype=np.float64) / x_dim)[:, None]
+        y = (np.arange(y_dim, dtype=np.float64) / y_dim)[None, :]
+        got = grid_noise(perm, dirs, x_dim, y_dim, octaves, terrain._PERLIN_SIZE)
+        assert got.tobytes() == terrain._fbm(x, y, terrain._PERLIN_SIZE, octaves, dirs, perm).tobytes(), (x_dim, y_dim, octaves, seed)
+        heights = terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False, grid_noise)
+        assert heights.tobytes() == terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False).tobytes()
+    for x_dim, y_dim, octaves, seed in ((12, 12, 3, 1), (9, 13, 4, 7)):
+        js = np.array(_js_proto_heights(x_dim, y_dim, 0.2, octaves, seed))
+        ours = terrain._proto_height_sequence(x_dim, y_dim, 0.2, octaves, seed, noise=grid_noise)
+        np.testing.assert_allclose(ours, js, rtol=0, atol=1e-15)
+    perm = terrain.webots_permutation(5)
+    assert grid_noise(perm, dirs, 20, 20, 10, terrain._PERLIN_SIZE) is None  # 2**9 steps: beyond the permutation
+    with pytest.raises(IndexError):
+        terrain._proto_unit_heights.__wrapped__(20, 20, 10, 5, False, False, grid_noise)
+    with pytest.raises(ValueError, match="fbm"):
+        c.fbm(perm.ctypes.data, dirs.ctypes.data, 0, 5, 3, 128, dirs.ctypes.data)
+
+
 def test_gait_schedule(c, rng):
     for name in ("trot", "pace"):
         for swing_period, duty in ((0.5, 0.5), (0.15, 0.6), (0.35, 0.3)):

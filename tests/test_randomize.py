@@ -163,3 +163,24 @@ def test_feet_on_flat_ground_touch_the_heightfield_only():
             mujoco.mj_step(m, d)
             seen |= {int(g) for g in d.contact.geom.ravel()[: 2 * d.ncon]}
     assert field in seen and ground not in seen
+
+
+def test_kept_draws_are_the_generators_own():
+    """randomize._drawn keeps a (distribution, seed, entry)'s values: the same as drawing them afresh, and a
+    distribution that differs only in a zero's sign is another key (-0.0 == 0.0 in Python)."""
+    from repro.config.randomize import _drawn, _rng, draw
+    from repro.config.schema import Dist
+
+    for spec in NOMINAL.values():
+        d = Dist.model_validate(spec)
+        for seed in (0, 7, 2**31 - 1):
+            for n in (None, 3):
+                assert _drawn(d, seed, "friction_scale", n) == draw(d, _rng(seed, "friction_scale"), n)
+                assert _drawn(d, seed, "friction_scale", n) == _drawn(d, seed, "friction_scale", n)
+    from repro.config.randomize import _drawn_once
+
+    before = _drawn_once.cache_info().currsize
+    for low in (0.0, -0.0, 0.0):
+        d = Dist(dist="normal", mean=low, std=0.0, low=low, high=1.0)
+        assert repr(_drawn(d, 11, "latency_s", 4)) == repr(draw(d, _rng(11, "latency_s"), 4))
+    assert _drawn_once.cache_info().currsize == before + 2

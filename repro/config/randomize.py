@@ -10,6 +10,7 @@ the run's `conditions` (and `noise`), so `config.yaml` records them and the run 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,18 @@ def _rng(seed: int, entry: str) -> np.random.Generator:
     return np.random.default_rng([seed, STREAMS[entry]])
 
 
+def _drawn(d: Dist, seed: int, entry: str, n: int | None = None) -> float | tuple[float, ...]:
+    """draw(d, _rng(seed, entry), n), kept per (distribution, seed, entry): a sweep's runs of one seed (its
+    controllers, gains, heights) draw the same values, and a generator costs ~35 us to seed."""
+    signs = tuple(math.copysign(1.0, v) for v in (d.low, d.high, d.mean, d.std) if v is not None)  # -0.0 == 0.0
+    return _drawn_once(d, signs, seed, entry, n)
+
+
+@lru_cache(maxsize=4096)
+def _drawn_once(d: Dist, signs: tuple[float, ...], seed: int, entry: str, n: int | None) -> float | tuple[float, ...]:
+    return draw(d, _rng(seed, entry), n)
+
+
 def draw(d: Dist, rng: np.random.Generator, n: int | None = None) -> float | tuple[float, ...]:
     """n values (or one) from the distribution: uniform, or normal clipped to [low, high]."""
     size = 1 if n is None else n
@@ -63,18 +76,18 @@ def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
                      ("init_velocity_mps", 2)):  # fmt: skip
         d = getattr(spec, entry)
         if d is not None:
-            c[entry] = draw(d, _rng(seed, entry), n)
+            c[entry] = _drawn(d, seed, entry, n)
     if spec.latency_s is not None:
         dt = cfg.physics.timestep  # whole physics steps: what the loop can apply
-        c["latency_s"] = round(draw(spec.latency_s, _rng(seed, "latency_s")) / dt) * dt
+        c["latency_s"] = round(_drawn(spec.latency_s, seed, "latency_s") / dt) * dt
     for entry in ("imu_angle_deg", "gyro_rad_s", "encoder_rad"):
         d = getattr(spec, entry)
         if d is not None:
-            noise[entry] = max(0.0, draw(d, _rng(seed, entry)))
+            noise[entry] = max(0.0, _drawn(d, seed, entry))
     if spec.push is not None:
         p = spec.push
-        t = draw(p.time_s, _rng(seed, "push_time"))
-        size = draw(p.impulse_ns, _rng(seed, "push_impulse"))
+        t = _drawn(p.time_s, seed, "push_time")
+        size = _drawn(p.impulse_ns, seed, "push_impulse")
         u = float(_rng(seed, "push_direction").uniform())  # one draw, read per direction mode
         if p.direction == "any":
             angle = 2 * math.pi * u

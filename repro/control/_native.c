@@ -619,6 +619,72 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* fbm(perm, dirs, x_dim, y_dim, octaves, per, out) -> bool: terrain._fbm on the PROTO's grid (x = i / x_dim
+ * for i = x_dim-1 .. 0 down the rows, y = j / y_dim along them) into out (x_dim * y_dim doubles): the array
+ * version's operations in its order (per axis: the fade and the hash index of each corner offset; per point
+ * the corners (0,0), (1,0), (0,1), (1,1) summed onto 0), pow as numpy's float64 power (libm's pow).
+ * False, out unfinished, where an index leaves the 512-entry permutation (as numpy's IndexError: the
+ * caller then runs the array version, which raises it). */
+#define FBM_MAX_DIM 2000
+static double fade(double dist) { return ((1.0 - 6.0 * pow(dist, 5.0)) + 15.0 * pow(dist, 4.0)) - 10.0 * pow(dist, 3.0); }
+
+typedef struct { double r[2], poly[2]; long long hash[2]; } AxisTerms;
+
+static void axis_terms(double v, long long per, AxisTerms *t) {
+    double iv = floor(v);
+    for (int o = 0; o < 2; o++) {
+        double g = iv + (double)o;
+        t->r[o] = v - g;
+        t->poly[o] = fade(fabs(v - g));
+        long long h = (long long)g % per; /* numpy's int64 remainder: the sign of the divisor */
+        t->hash[o] = (h != 0 && (h < 0) != (per < 0)) ? h + per : h;
+    }
+}
+
+static PyObject *fbm(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) { PyErr_SetString(PyExc_TypeError, "fbm(perm, dirs, x_dim, y_dim, octaves, per, out)"); return NULL; }
+    const long long *perm = PyLong_AsVoidPtr(args[0]);
+    const double *dirs = PyLong_AsVoidPtr(args[1]);
+    long x_dim = PyLong_AsLong(args[2]), y_dim = PyLong_AsLong(args[3]), octaves = PyLong_AsLong(args[4]);
+    long long per = PyLong_AsLongLong(args[5]);
+    double *out = PyLong_AsVoidPtr(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    if (!perm || !dirs || !out || x_dim < 1 || y_dim < 1 || x_dim > FBM_MAX_DIM || y_dim > FBM_MAX_DIM ||
+        octaves < 1 || octaves > 30 || per < 1) {
+        PyErr_SetString(PyExc_ValueError, "fbm: non-null arrays, 1..2000 grid points per axis, 1..30 octaves, per >= 1");
+        return NULL;
+    }
+    static AxisTerms xs[FBM_MAX_DIM], ys[FBM_MAX_DIM]; /* the GIL is held throughout */
+    for (long k = 0; k < x_dim * y_dim; k++) out[k] = 0.0;
+    for (long o = 0; o < octaves; o++) {
+        double f = ldexp(1.0, (int)o), scale = ldexp(1.0, (int)-o); /* 2.0**o and 0.5**o, exact */
+        long long per_o = (long long)((double)per * f);
+        for (long i = 0; i < x_dim; i++) axis_terms(((double)(x_dim - 1 - i) / (double)x_dim) * f, per_o, &xs[i]);
+        for (long j = 0; j < y_dim; j++) axis_terms(((double)j / (double)y_dim) * f, per_o, &ys[j]);
+        for (long i = 0; i < x_dim; i++) {
+            const AxisTerms *ax = &xs[i];
+            for (long j = 0; j < y_dim; j++) {
+                const AxisTerms *ay = &ys[j];
+                double total = 0.0;
+                for (int c = 0; c < 4; c++) {
+                    int ox = c & 1, oy = c >> 1; /* (0,0), (1,0), (0,1), (1,1) */
+                    long long a = ax->hash[ox];
+                    if (a < -512 || a >= 512) Py_RETURN_FALSE;
+                    long long b = perm[a < 0 ? a + 512 : a] + ay->hash[oy];
+                    if (b < -512 || b >= 512) Py_RETURN_FALSE;
+                    long long d = perm[b < 0 ? b + 512 : b] - 1;
+                    if (d < -256 || d >= 256) Py_RETURN_FALSE;
+                    if (d < 0) d += 256;
+                    double grad = ax->r[ox] * dirs[2 * d] + ay->r[oy] * dirs[2 * d + 1];
+                    total = total + (ax->poly[ox] * ay->poly[oy]) * grad;
+                }
+                out[i * y_dim + j] = out[i * y_dim + j] + scale * total;
+            }
+        }
+    }
+    Py_RETURN_TRUE;
+}
+
 /* ---- the kernels one by one, for the differential tests ------------------------------------ */
 
 static int numbers(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t n, const char *name, double *out) {
@@ -731,6 +797,7 @@ static PyMethodDef METHODS[] = {
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL, "step(ctx, k) -> 0 ok, 1 fell, 2 needs the Python step"},
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
     {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
+    {"fbm", (PyCFunction)(void (*)(void))fbm, METH_FASTCALL, "fbm(perm, dirs, x_dim, y_dim, octaves, per, out) -> False where an index leaves the permutation"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},
     {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error"},

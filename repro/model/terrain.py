@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
@@ -146,6 +146,11 @@ def _fbm(x: np.ndarray, y: np.ndarray, per: int, octs: int, dirs: np.ndarray, pe
     return val
 
 
+# A faster twin of _fbm on the PROTO's grid, the same bits (the sim layer passes repro.sim.native_loop's C one):
+# (perm, dirs, x_dim, y_dim, octaves, per) -> the (x_dim, y_dim) noise, or None to leave it to _fbm.
+GridNoise = Callable[[np.ndarray, np.ndarray, int, int, int, int], Optional[np.ndarray]]
+
+
 def _gaussian2d(x: np.ndarray, y: np.ndarray, amp: float, cx: float, cy: float, sx: float, sy: float) -> np.ndarray:
     return amp * np.exp(-(((x - cx) ** 2 / (2.0 * sx**2)) + ((y - cy) ** 2 / (2.0 * sy**2))))
 
@@ -158,13 +163,15 @@ def _proto_height_sequence(
     seed: int,
     flat_center: bool = False,
     flat_bounds: bool = False,
+    noise: GridNoise | None = None,
 ) -> np.ndarray:
     """The PROTO's ``height [...]`` list, in the order the template emits it (R2023b loops)."""
-    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds) * size_z).ravel()
+    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds, noise) * size_z).ravel()
 
 
 @lru_cache(maxsize=64)
-def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_center: bool, flat_bounds: bool) -> np.ndarray:
+def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_center: bool, flat_bounds: bool,
+                        noise: GridNoise | None = None) -> np.ndarray:  # fmt: skip
     """The PROTO's heights before its last step, the scaling by size.y: the noise of a seed, kept for the
     runs that differ in the amplitude only (a terrain-height sweep draws each seed's noise once)."""
     perm = webots_permutation(seed)
@@ -176,7 +183,8 @@ def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_ce
     x = (i / x_dim)[:, None]
     y = (j / y_dim)[None, :]
     if octaves > 0:
-        height = 0.5 * (1.0 + _fbm(x, y, _PERLIN_SIZE, octaves, dirs, perm))
+        fbm = None if noise is None else noise(perm, dirs, x_dim, y_dim, octaves, _PERLIN_SIZE)
+        height = 0.5 * (1.0 + (_fbm(x, y, _PERLIN_SIZE, octaves, dirs, perm) if fbm is None else fbm))
     else:
         height = np.ones((x_dim, y_dim))
     if flat_center:
@@ -187,13 +195,13 @@ def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_ce
     return height
 
 
-def webots_raw_heights(cfg: UnevenTerrain, seed: int) -> np.ndarray:
+def webots_raw_heights(cfg: UnevenTerrain, seed: int, noise: GridNoise | None = None) -> np.ndarray:
     """The unmodified PROTO surface, shape (y_dim, x_dim), rows along +y, columns along +x.
 
     ElevationGrid vertex (p, q) takes ``height[p + q*xDimension]``; that is exactly a row-major
     (y_dim, x_dim) reshape of the emitted list, which is also MuJoCo's hfield order.
     """
-    seq = _proto_height_sequence(cfg.x_dim, cfg.y_dim, cfg.height, cfg.octaves, seed)
+    seq = _proto_height_sequence(cfg.x_dim, cfg.y_dim, cfg.height, cfg.octaves, seed, noise=noise)
     return seq.reshape(cfg.y_dim, cfg.x_dim)
 
 
@@ -228,14 +236,14 @@ def _grid_coords(n: int, extent: float) -> np.ndarray:
     return np.linspace(-0.5 * extent, 0.5 * extent, n)
 
 
-def webots_uneven_heights(cfg: UnevenTerrain, seed: int) -> np.ndarray:
+def webots_uneven_heights(cfg: UnevenTerrain, seed: int, noise: GridNoise | None = None) -> np.ndarray:
     """Absolute heights [m], shape (y_dim, x_dim) (MuJoCo hfield order), grid centred on 0.
 
     With ``cfg.flat_start > 0`` nodes within ``flat_start`` of the origin (a square, Chebyshev
     distance) are set to the raw surface height at the origin, and a smoothstep over
     ``FLAT_PAD_BLEND`` metres joins the pad to the noise so the robot starts level without a step.
     """
-    raw = webots_raw_heights(cfg, seed)
+    raw = webots_raw_heights(cfg, seed, noise)
     if cfg.flat_start <= 0.0:
         return raw
     h0 = float(_triangulated(raw, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
@@ -389,14 +397,15 @@ def _add_hfield(root: mjcf.RootElement, surface: TerrainSurface, friction: float
     return surface
 
 
-def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int) -> TerrainSurface:
-    """A built-in ground's surface description alone (no MJCF): what its builder makes the geoms from."""
+def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int, noise: GridNoise | None = None) -> TerrainSurface:
+    """A built-in ground's surface description alone (no MJCF): what its builder makes the geoms from
+    (`noise`: a faster twin of the uneven ground's noise, the same bits)."""
     if isinstance(cfg, PlaneTerrain):
         return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
     if isinstance(cfg, FlatTerrain):
         heights = np.zeros((cfg.y_dim, cfg.x_dim))
     else:
-        heights = webots_uneven_heights(cfg, seed)
+        heights = webots_uneven_heights(cfg, seed, noise)
     return surface_from_heights(cfg.kind, heights, cfg.size_x, cfg.size_y)
 
 

@@ -184,7 +184,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     clog.periods = log.n - (status == "fell")  # a fall ends the loop before its period's physics steps
     clog.tail = sensordata.copy()
 
-    ts_arrays = timeseries_arrays(log, physics, terrain, cfg, native)
+    ts_arrays = timeseries_arrays(log, physics, terrain, cfg, native, scratch=d)  # the loop is done with d
     _, _, control_sensordata, _ = log.arrays()
     contact_columns = contact_arrays(
         physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep

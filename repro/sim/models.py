@@ -35,6 +35,7 @@ import numpy as np
 
 from repro.config.schema import RunConfig
 from repro.model.terrain import TerrainSurface, compiled_hfield_data, hfield_placement, terrain_surface
+from repro.sim.native_loop import grid_noise
 
 # Structures a worker keeps (each a few hundred kB): physics-sensitivity cycles through 18 per grid point.
 CACHE_SIZE = 32
@@ -95,12 +96,12 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
             _save(path, model)
             return copy.copy(model), terrain
         # a structure of the height grids: the file's heights are another run's, written over below
-        entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed)))
+        entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)))
     _cache.move_to_end(key)
     model = copy.copy(entry.model)
     if cfg.terrain.kind not in HEIGHT_GRIDS:  # the whole ground is in the key: the compiled one is this run's
         return model, entry.surface
-    terrain = terrain_surface(cfg.terrain, cfg.terrain_seed)
+    terrain = terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)
     if entry.hfield >= 0:
         _write_heights(model, entry, terrain)
     return model, terrain

@@ -142,3 +142,18 @@ def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     _native.heights(h.ctypes.data, h.shape[0], h.shape[1], float(terrain.size_x), float(terrain.size_y),
                     float(terrain.plane_height), x.ctypes.data, y.ctypes.data, out.ctypes.data, x.size)  # fmt: skip
     return out
+
+
+def grid_noise(perm: np.ndarray, dirs: np.ndarray, x_dim: int, y_dim: int, octaves: int, per: int) -> np.ndarray | None:
+    """terrain._fbm on the PROTO's grid in C (_native.fbm: the array version's operations in its order,
+    tests/test_native_kernels.py), the uneven ground's noise a run computes for its seed; None where the
+    extension is not built or an index would leave the permutation (the array version then raises)."""
+    from repro.sim.steppers import _native
+
+    if _native is None:
+        return None
+    perm, dirs = np.ascontiguousarray(perm, dtype=np.int64), np.ascontiguousarray(dirs, dtype=np.float64)
+    if perm.shape != (512,) or dirs.shape != (256, 2):
+        return None
+    out = np.empty((x_dim, y_dim))
+    return out if _native.fbm(perm.ctypes.data, dirs.ctypes.data, x_dim, y_dim, octaves, per, out.ctypes.data) else None

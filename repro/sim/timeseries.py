@@ -123,12 +123,14 @@ class FrameOf:
         obj.__dict__[self.slot] = None if isinstance(value, FrameOf) else value  # the default: none given
 
 
-def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[str, np.ndarray]:
+def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=None) -> dict[str, np.ndarray]:
     """Derive every column of the layout above from the raw log (vectorised, after the episode): one
     contiguous array per column, in COLUMNS order (what the parquet writer takes without conversion).
 
     Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics (in C
-    by the episode's `native` loop where it ran: repro.sim.native_loop, the same calls on the same data).
+    by the episode's `native` loop where it ran: repro.sim.native_loop, the same calls on the same data),
+    on `scratch` (an MjData of the model the caller is done with: the episode's own) or a new MjData: a
+    state's kinematics depend on its qpos and the model alone.
     """
     import mujoco
 
@@ -140,7 +142,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None) -> dict[
     qpos, qvel, sensordata, ctl = log.arrays()
     ids = physics.ids
     m = physics.model.ptr
-    d = mujoco.MjData(m)
+    d = mujoco.MjData(m) if scratch is None else scratch
     # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
     if native is not None:
         sites, frames = native.replay(n, d, ids.trunk_body)
