@@ -136,13 +136,11 @@ def run_experiment(
 
 def _write_summaries(store: RunStore, experiments: list[ExperimentConfig], planned: list[PlannedRun],
                      outcomes: dict[str, ExperimentOutcome] | None = None) -> None:  # fmt: skip
-    """Each experiment's table: of the summaries in hand after a whole sweep (every reused run was verified
-    when it was planned, a new one is in the store unless it failed with an error, which is not kept),
-    else (interrupted) of what the store holds, verified."""
+    """Each experiment's table: of the summaries in hand after a whole sweep, else (interrupted) of what the
+    store holds, verified."""
     for exp in experiments:
         ids = {run_id(r.config) for r in planned if r.experiment == exp.name}
-        kept = None if outcomes is None else [s for s in outcomes[exp.name].summaries if s.get("status") != "error"]
-        write_experiment_summary(store, exp.name, ids, kept)
+        write_experiment_summary(store, exp.name, ids, None if outcomes is None else outcomes[exp.name].summaries)
 
 
 def recorder():

@@ -184,10 +184,14 @@ def test_terrain_heights_of_arrays(c, rng):
 
 def test_terrain_noise(c, rng):
     """_native.fbm (through native_loop.grid_noise) against terrain._fbm, the array version, bit for bit:
-    the defaults and drawn grids, octaves and seeds, the JS transliteration's reference too; where an index
-    would leave the permutation (many octaves) it declines, and the array version raises IndexError."""
+    the defaults and drawn grids, octaves and seeds, and the JS transliteration's reference (libm's pow:
+    the same bits here too); where an index would leave the permutation (many octaves) it declines, and the
+    array version raises IndexError. On this machine numpy's float64 power is libm's (no SIMD pow), so the
+    C noise runs (_noise_agrees): elsewhere it might not, and the runs then use the array version."""
     from repro.model import terrain
-    from repro.sim.native_loop import grid_noise
+    from repro.sim.native_loop import _noise_agrees, grid_noise
+
+    assert _noise_agrees()
     from test_terrain import _js_proto_heights
 
     cases = [(50, 50, 3, 0), (50, 50, 3, 12345), (2, 2, 1, 1), (1, 7, 2, 3)]
@@ -202,10 +206,9 @@ def test_terrain_noise(c, rng):
         assert got.tobytes() == terrain._fbm(x, y, terrain._PERLIN_SIZE, octaves, dirs, perm).tobytes(), (x_dim, y_dim, octaves, seed)
         heights = terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False, grid_noise)
         assert heights.tobytes() == terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False).tobytes()
-    for x_dim, y_dim, octaves, seed in ((12, 12, 3, 1), (9, 13, 4, 7)):
+    for x_dim, y_dim, octaves, seed in ((12, 12, 3, 1), (9, 13, 4, 7), (30, 20, 5, 99)):
         js = np.array(_js_proto_heights(x_dim, y_dim, 0.2, octaves, seed))
-        ours = terrain._proto_height_sequence(x_dim, y_dim, 0.2, octaves, seed, noise=grid_noise)
-        np.testing.assert_allclose(ours, js, rtol=0, atol=1e-15)
+        assert terrain._proto_height_sequence(x_dim, y_dim, 0.2, octaves, seed, noise=grid_noise).tobytes() == js.tobytes()
     perm = terrain.webots_permutation(5)
     assert grid_noise(perm, dirs, 20, 20, 10, terrain._PERLIN_SIZE) is None  # 2**9 steps: beyond the permutation
     with pytest.raises(IndexError):

@@ -179,8 +179,8 @@ def test_kept_draws_are_the_generators_own():
                 assert _drawn(d, seed, "friction_scale", n) == _drawn(d, seed, "friction_scale", n)
     from repro.config.randomize import _drawn_once
 
-    before = _drawn_once.cache_info().currsize
+    _drawn_once.cache_clear()
     for low in (0.0, -0.0, 0.0):
         d = Dist(dist="normal", mean=low, std=0.0, low=low, high=1.0)
         assert repr(_drawn(d, 11, "latency_s", 4)) == repr(draw(d, _rng(11, "latency_s"), 4))
-    assert _drawn_once.cache_info().currsize == before + 2
+    assert _drawn_once.cache_info().currsize == 2

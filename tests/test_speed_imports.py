@@ -88,4 +88,6 @@ except SystemExit as exc:
 """
     _imported_by(code)
     assert pd.read_csv(tmp_path / "flat-trot" / "summary.csv")["status"].tolist() == ["ok"]
+    # and with pandas importable, nothing imports it (pyarrow asks for it lazily where given a chance)
+    assert not _imported_by(code.replace('sys.modules["pandas"] = None', "").replace(str(tmp_path), str(tmp_path / "2")))["pandas"]
     assert pd.read_parquet(tmp_path / "flat-trot" / "summary.parquet")["status"].tolist() == ["ok"]

@@ -16,7 +16,7 @@ import pytest
 from repro.api import run_experiment
 from repro.store.execute import summary_table, write_experiment_summary
 from repro.store.runstore import RunStore
-from repro.store.summary_table import table_rows, write_summary_tables
+from repro.store.summary_table import _kind, table_rows, write_summary_tables
 
 ROWS = [  # every kind of column pandas types on its own: gaps (None and a missing key), NaN, inf, quoting
     {"run_id": "b", "i": 1, "f": 0.1, "i_gap": 3, "b": True, "b_gap": None, "s": "ok", "s_gap": "x,\"y\"",
@@ -48,6 +48,14 @@ def test_tables_are_pandas_own(tmp_path: Path, rows: list[dict]) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.csv", "summary.parquet"]  # no temporaries
 
 
+def test_what_is_left_to_pandas() -> None:
+    """Values beyond this module's types go to pandas (which then decides, or fails as it always did)."""
+    assert _kind([2**64, 1.5]) is None and _kind([2**63, None]) is None and _kind([-(2**63) + 1, 2.0]) == "float"
+    assert _kind([True, 1]) is None and _kind(["a", 1]) is None and _kind([np.float64(1.0)]) is None
+    assert (_kind([1, None]), _kind([True, None]), _kind([None, None]), _kind(["x", None])) == (
+        "float", "object_bool", "null", "str")
+
+
 def test_rows_are_flattened_and_ordered_by_run_id() -> None:
     summaries = [{"run_id": "b", "terrain": {"kind": "uneven"}, "axes": {"seed": 1, "gains": [1, 2]},
                   "conditions": {"latency_s": 0.0}, "traceback": "..."},
@@ -71,8 +79,19 @@ def test_a_sweeps_table_from_the_summaries_in_hand_is_the_stores(tmp_path: Path)
     write_experiment_summary(store, "mixed", ids)  # from the verified run folders
     assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]
     assert (out / "mixed" / "summary.parquet").read_bytes() == written["summary.parquet"]
-    pd.testing.assert_frame_equal(pd.read_parquet(out / "mixed" / "summary.parquet"),
-                                  summary_table(store.experiment_summaries("mixed")))  # fmt: skip
+    reference = summary_table(store.experiment_summaries("mixed"))  # pandas' own table of them
+    assert written["summary.csv"] == reference.to_csv(index=False).encode()
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "mixed" / "summary.parquet"), reference)
+    # in hand but not what the store holds: a rerun that failed (--force: the earlier complete folder stays)
+    # and a summary whose stale metrics could not be recomputed: the store's rows are the table's
+    in_store = store.experiment_summaries("mixed")
+    failed = {"run_id": in_store[0]["run_id"], "experiment": "mixed", "status": "error", "error": "boom"}
+    stale = dict(in_store[1], metrics_version="0-old", distance_m=-1.0)
+    write_experiment_summary(store, "mixed", ids, [failed, stale, *in_store[2:]])
+    assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]
+    gone = dict(failed, run_id="0" * 16)  # failed, nothing in the store: no row
+    write_experiment_summary(store, "mixed", ids | {gone["run_id"]}, [gone, *in_store])
+    assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]
     # a second run reuses every run: its table is the same again
     run_experiment(str(exp), out, jobs=1, record=False)
     assert (out / "mixed" / "summary.csv").read_bytes() == written["summary.csv"]

@@ -625,8 +625,9 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
  * the corners (0,0), (1,0), (0,1), (1,1) summed onto 0), pow as numpy's float64 power (libm's pow).
  * False, out unfinished, where an index leaves the 512-entry permutation (as numpy's IndexError: the
  * caller then runs the array version, which raises it). */
-#define FBM_MAX_DIM 2000
-static double fade(double dist) { return ((1.0 - 6.0 * pow(dist, 5.0)) + 15.0 * pow(dist, 4.0)) - 10.0 * pow(dist, 3.0); }
+static double falloff(double dist) { /* 1 - the quintic fade: the PROTO's surflet */
+    return ((1.0 - 6.0 * pow(dist, 5.0)) + 15.0 * pow(dist, 4.0)) - 10.0 * pow(dist, 3.0);
+}
 
 typedef struct { double r[2], poly[2]; long long hash[2]; } AxisTerms;
 
@@ -635,7 +636,7 @@ static void axis_terms(double v, long long per, AxisTerms *t) {
     for (int o = 0; o < 2; o++) {
         double g = iv + (double)o;
         t->r[o] = v - g;
-        t->poly[o] = fade(fabs(v - g));
+        t->poly[o] = falloff(fabs(v - g));
         long long h = (long long)g % per; /* numpy's int64 remainder: the sign of the divisor */
         t->hash[o] = (h != 0 && (h < 0) != (per < 0)) ? h + per : h;
     }
@@ -649,31 +650,32 @@ static PyObject *fbm(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     long long per = PyLong_AsLongLong(args[5]);
     double *out = PyLong_AsVoidPtr(args[6]);
     if (PyErr_Occurred()) return NULL;
-    if (!perm || !dirs || !out || x_dim < 1 || y_dim < 1 || x_dim > FBM_MAX_DIM || y_dim > FBM_MAX_DIM ||
-        octaves < 1 || octaves > 30 || per < 1) {
-        PyErr_SetString(PyExc_ValueError, "fbm: non-null arrays, 1..2000 grid points per axis, 1..30 octaves, per >= 1");
+    if (!perm || !dirs || !out || x_dim < 1 || y_dim < 1 || octaves < 1 || octaves > 30 || per < 1) {
+        PyErr_SetString(PyExc_ValueError, "fbm: non-null arrays, at least one grid point per axis, 1..30 octaves, per >= 1");
         return NULL;
     }
-    static AxisTerms xs[FBM_MAX_DIM], ys[FBM_MAX_DIM]; /* the GIL is held throughout */
+    AxisTerms *xs = PyMem_Malloc((size_t)x_dim * sizeof(AxisTerms)), *ys = PyMem_Malloc((size_t)y_dim * sizeof(AxisTerms));
+    if (!xs || !ys) { PyMem_Free(xs); PyMem_Free(ys); return PyErr_NoMemory(); }
+    int inside = 1; /* every index within the permutation */
     for (long k = 0; k < x_dim * y_dim; k++) out[k] = 0.0;
-    for (long o = 0; o < octaves; o++) {
+    for (long o = 0; o < octaves && inside; o++) {
         double f = ldexp(1.0, (int)o), scale = ldexp(1.0, (int)-o); /* 2.0**o and 0.5**o, exact */
         long long per_o = (long long)((double)per * f);
         for (long i = 0; i < x_dim; i++) axis_terms(((double)(x_dim - 1 - i) / (double)x_dim) * f, per_o, &xs[i]);
         for (long j = 0; j < y_dim; j++) axis_terms(((double)j / (double)y_dim) * f, per_o, &ys[j]);
-        for (long i = 0; i < x_dim; i++) {
+        for (long i = 0; i < x_dim && inside; i++) {
             const AxisTerms *ax = &xs[i];
-            for (long j = 0; j < y_dim; j++) {
+            for (long j = 0; j < y_dim && inside; j++) {
                 const AxisTerms *ay = &ys[j];
                 double total = 0.0;
-                for (int c = 0; c < 4; c++) {
+                for (int c = 0; c < 4 && inside; c++) {
                     int ox = c & 1, oy = c >> 1; /* (0,0), (1,0), (0,1), (1,1) */
                     long long a = ax->hash[ox];
-                    if (a < -512 || a >= 512) Py_RETURN_FALSE;
+                    if (a < -512 || a >= 512) { inside = 0; break; }
                     long long b = perm[a < 0 ? a + 512 : a] + ay->hash[oy];
-                    if (b < -512 || b >= 512) Py_RETURN_FALSE;
+                    if (b < -512 || b >= 512) { inside = 0; break; }
                     long long d = perm[b < 0 ? b + 512 : b] - 1;
-                    if (d < -256 || d >= 256) Py_RETURN_FALSE;
+                    if (d < -256 || d >= 256) { inside = 0; break; }
                     if (d < 0) d += 256;
                     double grad = ax->r[ox] * dirs[2 * d] + ay->r[oy] * dirs[2 * d + 1];
                     total = total + (ax->poly[ox] * ay->poly[oy]) * grad;
@@ -682,7 +684,9 @@ static PyObject *fbm(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
             }
         }
     }
-    Py_RETURN_TRUE;
+    PyMem_Free(xs);
+    PyMem_Free(ys);
+    return PyBool_FromLong(inside);
 }
 
 /* ---- the kernels one by one, for the differential tests ------------------------------------ */

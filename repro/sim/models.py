@@ -91,16 +91,17 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
         path = disk_path(key, cfg)
         loaded = _load(path)
         if loaded is None:
-            model, terrain = compile_scene(cfg)
-            _remember(key, _entry(model, terrain))
+            model, surface = compile_scene(cfg)
+            entry = _remember(key, _entry(model, surface))
             _save(path, model)
-            return copy.copy(model), terrain
-        # a structure of the height grids: the file's heights are another run's, written over below
-        entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)))
+        else:  # a structure of the height grids: the file's heights are another run's, written over below
+            entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)))
     _cache.move_to_end(key)
     model = copy.copy(entry.model)
     if cfg.terrain.kind not in HEIGHT_GRIDS:  # the whole ground is in the key: the compiled one is this run's
         return model, entry.surface
+    # every run's heights from the same noise kernel, its compile's too (whose MJCF builder used the array
+    # version: the same bits where grid_noise runs at all)
     terrain = terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)
     if entry.hfield >= 0:
         _write_heights(model, entry, terrain)

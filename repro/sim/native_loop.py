@@ -146,14 +146,36 @@ def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def grid_noise(perm: np.ndarray, dirs: np.ndarray, x_dim: int, y_dim: int, octaves: int, per: int) -> np.ndarray | None:
     """terrain._fbm on the PROTO's grid in C (_native.fbm: the array version's operations in its order,
-    tests/test_native_kernels.py), the uneven ground's noise a run computes for its seed; None where the
-    extension is not built or an index would leave the permutation (the array version then raises)."""
+    tests/test_native_kernels.py), the uneven ground's noise a run computes for its seed (compiled or not,
+    repro.sim.models). None, and the array version runs, where the extension is not built, where its pow
+    does not give numpy's bits on this machine (numpy may use a SIMD pow of its own: checked once per
+    process), or where an index would leave the permutation (the array version then raises)."""
+    if not _noise_agrees():
+        return None
+    return _c_noise(perm, dirs, x_dim, y_dim, octaves, per)
+
+
+def _c_noise(perm: np.ndarray, dirs: np.ndarray, x_dim: int, y_dim: int, octaves: int, per: int) -> np.ndarray | None:
     from repro.sim.steppers import _native
 
-    if _native is None:
-        return None
     perm, dirs = np.ascontiguousarray(perm, dtype=np.int64), np.ascontiguousarray(dirs, dtype=np.float64)
-    if perm.shape != (512,) or dirs.shape != (256, 2):
+    if _native is None or perm.shape != (512,) or dirs.shape != (256, 2):
         return None
     out = np.empty((x_dim, y_dim))
     return out if _native.fbm(perm.ctypes.data, dirs.ctypes.data, x_dim, y_dim, octaves, per, out.ctypes.data) else None
+
+
+@lru_cache(maxsize=1)
+def _noise_agrees() -> bool:
+    """The C noise gives the array version's bits here, on the default grid of two seeds (~3 ms, once)."""
+    from repro.model import terrain
+
+    dirs = terrain.webots_directions()
+    x = (np.arange(49, -1, -1, dtype=np.float64) / 50)[:, None]
+    y = (np.arange(50, dtype=np.float64) / 50)[None, :]
+    for seed in (0, 1):
+        perm = terrain.webots_permutation(seed)
+        got = _c_noise(perm, dirs, 50, 50, 3, terrain._PERLIN_SIZE)
+        if got is None or got.tobytes() != terrain._fbm(x, y, terrain._PERLIN_SIZE, 3, dirs, perm).tobytes():
+            return False
+    return True

@@ -130,7 +130,8 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics (in C
     by the episode's `native` loop where it ran: repro.sim.native_loop, the same calls on the same data),
     on `scratch` (an MjData of the model the caller is done with: the episode's own) or a new MjData: a
-    state's kinematics depend on its qpos and the model alone.
+    state's kinematics depend on its qpos, the model and mocap bodies' poses (a model with mocap bodies
+    gets a new MjData).
     """
     import mujoco
 
@@ -142,7 +143,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     qpos, qvel, sensordata, ctl = log.arrays()
     ids = physics.ids
     m = physics.model.ptr
-    d = mujoco.MjData(m) if scratch is None else scratch
+    d = scratch if scratch is not None and m.nmocap == 0 else mujoco.MjData(m)
     # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
     if native is not None:
         sites, frames = native.replay(n, d, ids.trunk_body)

@@ -28,6 +28,7 @@ from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
 from repro.store.pool import pool_context, start_fork_server
 from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
+from repro.store.refresh import is_stale
 from repro.store.summary_table import table_rows, write_summary_tables
 
 
@@ -233,16 +234,26 @@ def summary_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
 
 def write_experiment_summary(store: RunStore, experiment: str, expected_ids: set[str],
                              summaries: list[dict[str, Any]] | None = None) -> None:  # fmt: skip
-    """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace): of the
-    `summaries` in hand when the caller has every complete run's (a sweep's driver: the reused runs were
-    verified when it planned, the new ones it has just been given), else of the store's complete runs,
-    each verified."""
+    """summary.csv / summary.parquet of the runs this experiment defines now (atomic replace): of the store's
+    complete runs, each verified, or, after a sweep, of the `summaries` its driver holds (every run it
+    planned: a reused run was verified when planned, a new one has just been written), asking the store
+    only for what it may hold otherwise (see _as_stored)."""
     if summaries is None:
-        summaries = store.experiment_summaries(experiment, expected_ids)  # complete (verified) runs only
-    else:  # as a run folder's summary.json reads back (a tuple is a list there, say)
-        by_id = {s["run_id"]: s for s in summaries if s["run_id"] in expected_ids}  # a run planned twice: one row
-        summaries = [json.loads(json.dumps(s)) for s in by_id.values()]
-    write_summary_tables(table_rows(summaries), store.root / experiment)
+        rows = store.experiment_summaries(experiment, expected_ids)  # complete (verified) runs only
+    else:
+        by_id = {s["run_id"]: s for s in summaries if s["run_id"] in expected_ids}
+        rows = [row for s in by_id.values() if (row := _as_stored(store, experiment, s)) is not None]
+    write_summary_tables(table_rows(rows), store.root / experiment)
+
+
+def _as_stored(store: RunStore, experiment: str, summary: dict[str, Any]) -> dict[str, Any] | None:
+    """The run's summary as its folder holds it: the one in hand as summary.json reads back (a tuple a list),
+    but for a run that failed here (status error: nothing written, a complete folder of an earlier try may
+    remain, as with --force) or whose stale metrics could not be recomputed: the store's, if complete."""
+    if summary.get("status") == "error" or is_stale(summary):
+        rid = summary["run_id"]
+        return store.read_summary(experiment, rid) if store.is_complete(experiment, rid) else None
+    return json.loads(json.dumps(summary))
 
 
 def is_failure(summary: dict[str, Any]) -> bool:

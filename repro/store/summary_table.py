@@ -15,7 +15,7 @@ import io
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 
 SUMMARY_TABLES = ("summary.csv", "summary.parquet")
 _FLATTENED = ("terrain", "axes", "traceback", "conditions")
-_INT64 = 2**63
+_INT64_LIMIT = 2**63  # an int at or beyond it is no int64: pandas keeps such a column as objects
 
 
 def table_rows(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -55,11 +55,14 @@ def write_summary_tables(rows: list[dict[str, Any]], folder: Path) -> None:
         os.replace(tmp, folder / name)
 
 
-class _Column:
-    """A column as pandas would type it: bool, int64, float64, str, object (bool with gaps) or null."""
+Kind = Literal["bool", "object_bool", "int", "float", "str", "null"]
 
-    def __init__(self, kind: str, values: list[Any]) -> None:
-        self.kind, self.values = kind, values
+
+class _Column(NamedTuple):
+    """A column as pandas types it: bool, bool with gaps (objects), int64, float64, str, or all gaps."""
+
+    kind: Kind
+    values: list[Any]
 
 
 def _columns(rows: list[dict[str, Any]]) -> dict[str, _Column] | None:
@@ -75,17 +78,18 @@ def _columns(rows: list[dict[str, Any]]) -> dict[str, _Column] | None:
     return out
 
 
-def _kind(values: list[Any]) -> str | None:
-    """pandas' dtype for these values: ints with a gap become floats, bools with a gap stay objects."""
+def _kind(values: list[Any]) -> Kind | None:
+    """pandas' dtype for these values: ints with a gap become floats, bools with a gap stay objects;
+    None for what this module leaves to pandas."""
     types = {type(v) for v in values if v is not None}
     gaps = any(v is None for v in values)
     if not types:
         return "null"
     if types == {bool}:
         return "object_bool" if gaps else "bool"
+    if int in types and any(abs(v) >= _INT64_LIMIT for v in values if type(v) is int):
+        return None
     if types == {int}:
-        if any(abs(v) >= _INT64 for v in values if v is not None):
-            return None
         return "float" if gaps else "int"
     if types <= {int, float}:
         return "float"
