@@ -194,3 +194,50 @@ def test_the_first_wrong_field_in_the_file_s_order_is_the_one_named():
         with pytest.raises(ValidationError) as info:
             RobotConfig.model_validate(data)
         assert str(info.value).splitlines()[1].strip().startswith(f"{first}: Input should be a number")
+
+
+def test_the_strict_scalar_check_is_the_plain_per_field_one():
+    """Strict's before-validator (a fast path per field: repro.config.schema._field_checks) refuses exactly
+    what _strict_scalar refuses field by field, in the input's order: random inputs to every model class."""
+    import random
+    import typing
+
+    import numpy as np
+    from pydantic_core import PydanticCustomError
+
+    from repro.config import schema
+
+    def reference(cls, data):  # every field, every value through _strict_scalar
+        for name, value in data.items():
+            field = cls.model_fields.get(name) if isinstance(name, str) else None
+            if field is None:
+                continue
+            if typing.get_origin(field.annotation) is tuple:
+                if isinstance(value, (list, tuple)):
+                    for i, (arg, item) in enumerate(zip(typing.get_args(field.annotation), value)):
+                        if problem := schema._strict_scalar(item, schema._scalar_kinds(arg)):
+                            return f"{name}.{i}", problem
+            elif problem := schema._strict_scalar(value, schema._scalar_kinds(field.annotation)):
+                return name, problem
+        return None
+
+    def refused(cls, data):
+        try:
+            schema.Strict._no_bool_number_coercion.__func__(cls, data)
+        except PydanticCustomError as exc:
+            return exc.context["field"], exc.context["reason"]
+        return None
+
+    classes = [c for c in vars(schema).values() if isinstance(c, type) and issubclass(c, schema.Strict) and c is not schema.Strict]
+    values = [None, True, False, 0, 1, 2.5, -0.0, "x", [1, 2], (True, 1.0), [None], {"a": 1}, np.float64(1),
+              np.int64(3), np.bool_(True), [1.0, True, "s"], (), 10**30]  # fmt: skip
+    rng, refusals = random.Random(0), 0
+    assert len(classes) > 15
+    for cls in classes:
+        names = [*cls.model_fields, "unknown", 3]
+        for _ in range(1000):
+            data = {rng.choice(names): rng.choice(values) for _ in range(rng.randint(0, 6))}
+            want = reference(cls, data)
+            assert refused(cls, data) == want, (cls.__name__, data)
+            refusals += want is not None
+    assert refusals > 1000  # the inputs do reach the refusals

@@ -64,39 +64,47 @@ class Strict(BaseModel):
         """error type strict_scalar, its context naming the field (the message is reported as field: reason)."""
         if not isinstance(data, dict):
             return data
-        kinds_of = _field_kinds(cls)
+        checks = _field_checks(cls)
         for name, value in data.items():  # in the input's order: the first wrong field is the one reported
-            kinds = kinds_of.get(name) if isinstance(name, str) else None
-            if kinds is None:
+            check = checks.get(name) if isinstance(name, str) else None
+            if check is None:
                 continue
             problem = None
-            if isinstance(kinds, tuple):  # a tuple field: the kinds of each element
-                if isinstance(value, (list, tuple)):
-                    for i, (item_kinds, item) in enumerate(zip(kinds, value)):
-                        problem = _strict_scalar(item, item_kinds)
-                        if problem:
-                            name, problem = f"{name}.{i}", problem
-                            break
-                else:
-                    problem = _strict_scalar(value, {"other"})
-            else:
-                problem = _strict_scalar(value, kinds)
+            if isinstance(check, _Scalar):
+                if type(value) in check.fine:  # the common case, decided without a call
+                    continue
+                problem = _strict_scalar(value, check.kinds)
+            elif isinstance(value, (list, tuple)):  # a tuple field: the kinds of each element
+                for i, (item_kinds, item) in enumerate(zip(check, value)):
+                    problem = _strict_scalar(item, item_kinds)
+                    if problem:
+                        name, problem = f"{name}.{i}", problem
+                        break
             if problem:
                 raise PydanticCustomError("strict_scalar", "{field}: {reason}", {"field": name, "reason": problem})
         return data
 
 
+class _Scalar(typing.NamedTuple):
+    kinds: set[str]
+    fine: tuple[type, ...]  # the exact types _strict_scalar accepts for these kinds without looking further
+
+
 @functools.lru_cache(maxsize=None)
-def _field_kinds(cls: type[BaseModel]) -> dict[str, set[str] | tuple[set[str], ...]]:
-    """Per field of a model class, what _strict_scalar checks: its scalar kinds, or for a tuple field
-    those of each element (once per class: the annotations do not change; ~60 % of a validation before)."""
-    out: dict[str, set[str] | tuple[set[str], ...]] = {}
+def _field_checks(cls: type[BaseModel]) -> dict[str, _Scalar | tuple[set[str], ...]]:
+    """Per field of a model class that _strict_scalar can refuse: its scalar kinds (a number or a boolean,
+    not both), or for a tuple field those of each element (once per class: the annotations do not change;
+    a field of another type, or number-or-bool, is never refused and so never looked at)."""
+    out: dict[str, _Scalar | tuple[set[str], ...]] = {}
     for name, field in cls.model_fields.items():
         annotation = field.annotation
         if typing.get_origin(annotation) is tuple:
             out[name] = tuple(_scalar_kinds(arg) for arg in typing.get_args(annotation))
-        elif "other" not in (kinds := _scalar_kinds(annotation)):  # a field of another type is never checked
-            out[name] = kinds
+            continue
+        kinds = _scalar_kinds(annotation)
+        if "other" in kinds or ("number" in kinds) == ("bool" in kinds):
+            continue
+        out[name] = _Scalar(kinds, (int, float, type(None)) if "number" in kinds else (bool, type(None)))
     return out
 
 
