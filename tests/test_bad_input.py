@@ -196,10 +196,26 @@ def test_the_first_wrong_field_in_the_file_s_order_is_the_one_named():
         assert str(info.value).splitlines()[1].strip().startswith(f"{first}: Input should be a number")
 
 
+@pytest.mark.parametrize("text, named", [
+    ("base: {conditions: {link_mass_scale: [1, 1, 1, true, 1, 1, 1, 1]}}", "link_mass_scale.3: Input should be a number, not the boolean true"),
+    ("base: {conditions: {init_tilt_deg: [true, 0, 0]}}", "init_tilt_deg.0: Input should be a number, not the boolean true"),
+    ("base: {physics: {solimp: [0.9, 0.95, 0.001, 0.5, false]}}", "solimp.4: Input should be a number, not the boolean false"),
+    ("base: {}\none_at_a_time:\n  gait.swing_period: {times: [0.5, true]}", "times.1: Input should be a number, not the boolean true"),
+])  # fmt: skip
+def test_booleans_are_refused_in_every_element_of_a_number_list(tmp_path, text, named):
+    """Tuples of any length, optional tuples and lists of numbers: each element is checked, not the first."""
+    path = tmp_path / "elements.yaml"
+    path.write_text(f"name: elements\n{text}\n")
+    with pytest.raises(experiment_module.ConfigError, match=named.replace(".", r"\.")):
+        experiment_module.load_experiment(str(path))
+
+
 def test_the_strict_scalar_check_is_the_plain_per_field_one():
     """Strict's before-validator (a fast path per field: repro.config.schema._field_checks) refuses exactly
-    what _strict_scalar refuses field by field, in the input's order: random inputs to every model class."""
+    what _strict_scalar refuses for each scalar and each element of a tuple or list of scalars, in the
+    input's order: random inputs to every model class, against that definition written out plainly."""
     import random
+    import types
     import typing
 
     import numpy as np
@@ -207,18 +223,33 @@ def test_the_strict_scalar_check_is_the_plain_per_field_one():
 
     from repro.config import schema
 
-    def reference(cls, data):  # every field, every value through _strict_scalar
+    def element_types(annotation):  # (fixed element types) or (element type, Ellipsis), through Annotated/Optional
+        origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+        if origin is typing.Annotated:
+            return element_types(args[0])
+        if origin in (typing.Union, types.UnionType):
+            rest = [a for a in args if a is not type(None)]
+            return element_types(rest[0]) if len(rest) == 1 else None
+        if origin is tuple:
+            return args
+        if origin is list:
+            return (args[0], ...)
+        return None
+
+    def reference(cls, data):
         for name, value in data.items():
             field = cls.model_fields.get(name) if isinstance(name, str) else None
             if field is None:
                 continue
-            if typing.get_origin(field.annotation) is tuple:
-                if isinstance(value, (list, tuple)):
-                    for i, (arg, item) in enumerate(zip(typing.get_args(field.annotation), value)):
-                        if problem := schema._strict_scalar(item, schema._scalar_kinds(arg)):
-                            return f"{name}.{i}", problem
-            elif problem := schema._strict_scalar(value, schema._scalar_kinds(field.annotation)):
-                return name, problem
+            elements = element_types(field.annotation)
+            if elements is None:
+                if problem := schema._strict_scalar(value, schema._scalar_kinds(field.annotation)):
+                    return name, problem
+            elif isinstance(value, (list, tuple)):
+                each = elements[0] if len(elements) == 2 and elements[1] is Ellipsis else None
+                for i, item in enumerate(value if each is not None else value[: len(elements)]):
+                    if problem := schema._strict_scalar(item, schema._scalar_kinds(each if each is not None else elements[i])):
+                        return f"{name}.{i}", problem
         return None
 
     def refused(cls, data):

@@ -183,38 +183,45 @@ def test_terrain_heights_of_arrays(c, rng):
 
 
 def test_terrain_noise(c, rng):
-    """_native.fbm (through native_loop.grid_noise) against terrain._fbm, the array version, bit for bit:
-    the defaults and drawn grids, octaves and seeds, and the JS transliteration's reference (libm's pow:
-    the same bits here too); where an index would leave the permutation (many octaves) it declines, and the
-    array version raises IndexError. On this machine numpy's float64 power is libm's (no SIMD pow), so the
-    C noise runs (_noise_agrees): elsewhere it might not, and the runs then use the array version."""
+    """_native.corner_sums (through native_loop.corner_sums) against terrain._noise's own corner sums, bit for
+    bit, on the axis terms numpy computes (the falloff's powers stay numpy's, so this holds on any machine):
+    the default grid and drawn grids, octaves and seeds, and whole height grids; where an index would leave
+    the permutation (many octaves) it declines, and the array version raises IndexError."""
     from repro.model import terrain
-    from repro.sim.native_loop import _noise_agrees, grid_noise
-
-    assert _noise_agrees()
-    from test_terrain import _js_proto_heights
+    from repro.sim.native_loop import corner_sums
 
     cases = [(50, 50, 3, 0), (50, 50, 3, 12345), (2, 2, 1, 1), (1, 7, 2, 3)]
     cases += [(int(a), int(b), int(o), int(s)) for a, b, o, s in zip(rng.integers(1, 90, 12), rng.integers(1, 90, 12),
                                                                       rng.integers(1, 8, 12), rng.integers(0, 2**31, 12))]  # fmt: skip
     dirs = terrain.webots_directions()
+    used = []
+    def counted(*args):
+        used.append(1)
+        return corner_sums(*args)
+
     for x_dim, y_dim, octaves, seed in cases:
         perm = terrain.webots_permutation(seed)
         x = (np.arange(x_dim - 1, -1, -1, dtype=np.float64) / x_dim)[:, None]
         y = (np.arange(y_dim, dtype=np.float64) / y_dim)[None, :]
-        got = grid_noise(perm, dirs, x_dim, y_dim, octaves, terrain._PERLIN_SIZE)
-        assert got.tobytes() == terrain._fbm(x, y, terrain._PERLIN_SIZE, octaves, dirs, perm).tobytes(), (x_dim, y_dim, octaves, seed)
-        heights = terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False, grid_noise)
+        for o in range(octaves):
+            f = 2.0**o
+            per = int(terrain._PERLIN_SIZE * f)
+            want = terrain._noise(x * f, y * f, per, dirs, perm)
+            assert terrain._noise(x * f, y * f, per, dirs, perm, counted).tobytes() == want.tobytes(), (x_dim, y_dim, o, seed)
+        heights = terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False, corner_sums)
         assert heights.tobytes() == terrain._proto_unit_heights.__wrapped__(x_dim, y_dim, octaves, seed, False, False).tobytes()
-    for x_dim, y_dim, octaves, seed in ((12, 12, 3, 1), (9, 13, 4, 7), (30, 20, 5, 99)):
-        js = np.array(_js_proto_heights(x_dim, y_dim, 0.2, octaves, seed))
-        assert terrain._proto_height_sequence(x_dim, y_dim, 0.2, octaves, seed, noise=grid_noise).tobytes() == js.tobytes()
+    assert len(used) == sum(o for *_, o, _ in cases)  # the C sums did run
+    # points that are not a grid: the array version alone
+    px, py = rng.uniform(0, 3, 40), rng.uniform(0, 3, 40)
+    assert terrain._noise(px, py, 128, dirs, perm, counted).tobytes() == terrain._noise(px, py, 128, dirs, perm).tobytes()
+    assert len(used) == sum(o for *_, o, _ in cases)
     perm = terrain.webots_permutation(5)
-    assert grid_noise(perm, dirs, 20, 20, 10, terrain._PERLIN_SIZE) is None  # 2**9 steps: beyond the permutation
+    tx = terrain._axis_terms(np.linspace(0, 511.9, 20), 128 * 2**9)
+    assert corner_sums(tx, tx, perm, dirs) is None  # 2**9 steps: beyond the permutation
     with pytest.raises(IndexError):
-        terrain._proto_unit_heights.__wrapped__(20, 20, 10, 5, False, False, grid_noise)
-    with pytest.raises(ValueError, match="fbm"):
-        c.fbm(perm.ctypes.data, dirs.ctypes.data, 0, 5, 3, 128, dirs.ctypes.data)
+        terrain._proto_unit_heights.__wrapped__(20, 20, 10, 5, False, False, corner_sums)
+    with pytest.raises(ValueError, match="corner_sums"):
+        c.corner_sums(*([perm.ctypes.data] * 8), 0, 5, dirs.ctypes.data)
 
 
 def test_gait_schedule(c, rng):

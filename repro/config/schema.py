@@ -74,11 +74,11 @@ class Strict(BaseModel):
                 if type(value) in check.fine:  # the common case, decided without a call
                     continue
                 problem = _strict_scalar(value, check.kinds)
-            elif isinstance(value, (list, tuple)):  # a tuple field: the kinds of each element
-                for i, (item_kinds, item) in enumerate(zip(check, value)):
-                    problem = _strict_scalar(item, item_kinds)
-                    if problem:
-                        name, problem = f"{name}.{i}", problem
+            elif isinstance(value, (list, tuple)):  # a tuple or list field: the kinds of each element
+                items = zip(check.kinds, value) if isinstance(check, _Fixed) else ((check.kinds, v) for v in value)
+                for i, (item_kinds, item) in enumerate(items):
+                    if problem := _strict_scalar(item, item_kinds):
+                        name = f"{name}.{i}"
                         break
             if problem:
                 raise PydanticCustomError("strict_scalar", "{field}: {reason}", {"field": name, "reason": problem})
@@ -90,21 +90,49 @@ class _Scalar(typing.NamedTuple):
     fine: tuple[type, ...]  # the exact types _strict_scalar accepts for these kinds without looking further
 
 
+class _Fixed(typing.NamedTuple):  # tuple[X, Y, ...]: element i has kinds[i]
+    kinds: tuple[set[str], ...]
+
+
+class _Each(typing.NamedTuple):  # tuple[X, ...], list[X]: every element has kinds
+    kinds: set[str]
+
+
+def _refusable(kinds: set[str]) -> bool:
+    """Whether _strict_scalar can refuse a value for these kinds: a number or a boolean field, not both."""
+    return "other" not in kinds and ("number" in kinds) != ("bool" in kinds)
+
+
+def _elements(annotation: Any) -> _Fixed | _Each | None:
+    """A tuple or list field's element kinds (through Annotated and Optional), None for any other field."""
+    origin = typing.get_origin(annotation)
+    if origin is Annotated:
+        return _elements(typing.get_args(annotation)[0])
+    if origin in (Union, types.UnionType):
+        alternatives = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return _elements(alternatives[0]) if len(alternatives) == 1 else None
+    args = typing.get_args(annotation)
+    if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+        return _Fixed(tuple(_scalar_kinds(a) for a in args))
+    if origin in (tuple, list) and args:
+        return _Each(_scalar_kinds(args[0]))
+    return None
+
+
 @functools.lru_cache(maxsize=None)
-def _field_checks(cls: type[BaseModel]) -> dict[str, _Scalar | tuple[set[str], ...]]:
-    """Per field of a model class that _strict_scalar can refuse: its scalar kinds (a number or a boolean,
-    not both), or for a tuple field those of each element (once per class: the annotations do not change;
-    a field of another type, or number-or-bool, is never refused and so never looked at)."""
-    out: dict[str, _Scalar | tuple[set[str], ...]] = {}
+def _field_checks(cls: type[BaseModel]) -> dict[str, _Scalar | _Fixed | _Each]:
+    """Per field of a model class that _strict_scalar can refuse: its scalar kinds, or a tuple or list
+    field's element kinds (once per class: the annotations do not change; a field that can never be
+    refused, such as one of another type or a number-or-bool, is never looked at)."""
+    out: dict[str, _Scalar | _Fixed | _Each] = {}
     for name, field in cls.model_fields.items():
         annotation = field.annotation
-        if typing.get_origin(annotation) is tuple:
-            out[name] = tuple(_scalar_kinds(arg) for arg in typing.get_args(annotation))
-            continue
-        kinds = _scalar_kinds(annotation)
-        if "other" in kinds or ("number" in kinds) == ("bool" in kinds):
-            continue
-        out[name] = _Scalar(kinds, (int, float, type(None)) if "number" in kinds else (bool, type(None)))
+        if (elements := _elements(annotation)) is not None:
+            kinds = elements.kinds if isinstance(elements, _Fixed) else (elements.kinds,)
+            if any(_refusable(k) for k in kinds):
+                out[name] = elements
+        elif _refusable(kinds := _scalar_kinds(annotation)):
+            out[name] = _Scalar(kinds, (int, float, type(None)) if "number" in kinds else (bool, type(None)))
     return out
 
 

@@ -619,74 +619,43 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
-/* fbm(perm, dirs, x_dim, y_dim, octaves, per, out) -> bool: terrain._fbm on the PROTO's grid (x = i / x_dim
- * for i = x_dim-1 .. 0 down the rows, y = j / y_dim along them) into out (x_dim * y_dim doubles): the array
- * version's operations in its order (per axis: the fade and the hash index of each corner offset; per point
- * the corners (0,0), (1,0), (0,1), (1,1) summed onto 0), pow as numpy's float64 power (libm's pow).
- * False, out unfinished, where an index leaves the 512-entry permutation (as numpy's IndexError: the
- * caller then runs the array version, which raises it). */
-static double falloff(double dist) { /* 1 - the quintic fade: the PROTO's surflet */
-    return ((1.0 - 6.0 * pow(dist, 5.0)) + 15.0 * pow(dist, 4.0)) - 10.0 * pow(dist, 3.0);
-}
-
-typedef struct { double r[2], poly[2]; long long hash[2]; } AxisTerms;
-
-static void axis_terms(double v, long long per, AxisTerms *t) {
-    double iv = floor(v);
-    for (int o = 0; o < 2; o++) {
-        double g = iv + (double)o;
-        t->r[o] = v - g;
-        t->poly[o] = falloff(fabs(v - g));
-        long long h = (long long)g % per; /* numpy's int64 remainder: the sign of the divisor */
-        t->hash[o] = (h != 0 && (h < 0) != (per < 0)) ? h + per : h;
-    }
-}
-
-static PyObject *fbm(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 7) { PyErr_SetString(PyExc_TypeError, "fbm(perm, dirs, x_dim, y_dim, octaves, per, out)"); return NULL; }
-    const long long *perm = PyLong_AsVoidPtr(args[0]);
-    const double *dirs = PyLong_AsVoidPtr(args[1]);
-    long x_dim = PyLong_AsLong(args[2]), y_dim = PyLong_AsLong(args[3]), octaves = PyLong_AsLong(args[4]);
-    long long per = PyLong_AsLongLong(args[5]);
-    double *out = PyLong_AsVoidPtr(args[6]);
+/* corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out) -> bool: terrain._noise's corner sums on a grid
+ * of n x values by m y values, from the axis terms terrain._axis_terms computed (each (2, n) or (2, m): per
+ * corner offset 0 and 1, v - g, the falloff, the hash index; numpy computes the falloff's powers, so nothing
+ * here depends on a pow): per point the corners (0,0), (1,0), (0,1), (1,1) summed onto 0 in the array
+ * version's order. False, out unfinished, where an index leaves the 512-entry permutation (numpy's
+ * IndexError: the caller then runs the array version, which raises it). */
+static PyObject *corner_sums(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 11) { PyErr_SetString(PyExc_TypeError, "corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out)"); return NULL; }
+    const long long *perm = PyLong_AsVoidPtr(args[0]), *xh = PyLong_AsVoidPtr(args[4]), *yh = PyLong_AsVoidPtr(args[7]);
+    const double *dirs = PyLong_AsVoidPtr(args[1]), *xr = PyLong_AsVoidPtr(args[2]), *xp = PyLong_AsVoidPtr(args[3]);
+    const double *yr = PyLong_AsVoidPtr(args[5]), *yp = PyLong_AsVoidPtr(args[6]);
+    long n = PyLong_AsLong(args[8]), m = PyLong_AsLong(args[9]);
+    double *out = PyLong_AsVoidPtr(args[10]);
     if (PyErr_Occurred()) return NULL;
-    if (!perm || !dirs || !out || x_dim < 1 || y_dim < 1 || octaves < 1 || octaves > 30 || per < 1) {
-        PyErr_SetString(PyExc_ValueError, "fbm: non-null arrays, at least one grid point per axis, 1..30 octaves, per >= 1");
+    if (!perm || !dirs || !xr || !xp || !xh || !yr || !yp || !yh || !out || n < 1 || m < 1) {
+        PyErr_SetString(PyExc_ValueError, "corner_sums: non-null arrays and at least one value per axis");
         return NULL;
     }
-    AxisTerms *xs = PyMem_Malloc((size_t)x_dim * sizeof(AxisTerms)), *ys = PyMem_Malloc((size_t)y_dim * sizeof(AxisTerms));
-    if (!xs || !ys) { PyMem_Free(xs); PyMem_Free(ys); return PyErr_NoMemory(); }
-    int inside = 1; /* every index within the permutation */
-    for (long k = 0; k < x_dim * y_dim; k++) out[k] = 0.0;
-    for (long o = 0; o < octaves && inside; o++) {
-        double f = ldexp(1.0, (int)o), scale = ldexp(1.0, (int)-o); /* 2.0**o and 0.5**o, exact */
-        long long per_o = (long long)((double)per * f);
-        for (long i = 0; i < x_dim; i++) axis_terms(((double)(x_dim - 1 - i) / (double)x_dim) * f, per_o, &xs[i]);
-        for (long j = 0; j < y_dim; j++) axis_terms(((double)j / (double)y_dim) * f, per_o, &ys[j]);
-        for (long i = 0; i < x_dim && inside; i++) {
-            const AxisTerms *ax = &xs[i];
-            for (long j = 0; j < y_dim && inside; j++) {
-                const AxisTerms *ay = &ys[j];
-                double total = 0.0;
-                for (int c = 0; c < 4 && inside; c++) {
-                    int ox = c & 1, oy = c >> 1; /* (0,0), (1,0), (0,1), (1,1) */
-                    long long a = ax->hash[ox];
-                    if (a < -512 || a >= 512) { inside = 0; break; }
-                    long long b = perm[a < 0 ? a + 512 : a] + ay->hash[oy];
-                    if (b < -512 || b >= 512) { inside = 0; break; }
-                    long long d = perm[b < 0 ? b + 512 : b] - 1;
-                    if (d < -256 || d >= 256) { inside = 0; break; }
-                    if (d < 0) d += 256;
-                    double grad = ax->r[ox] * dirs[2 * d] + ay->r[oy] * dirs[2 * d + 1];
-                    total = total + (ax->poly[ox] * ay->poly[oy]) * grad;
-                }
-                out[i * y_dim + j] = out[i * y_dim + j] + scale * total;
+    for (long i = 0; i < n; i++) {
+        for (long j = 0; j < m; j++) {
+            double total = 0.0;
+            for (int c = 0; c < 4; c++) {
+                int ox = c & 1, oy = c >> 1; /* (0,0), (1,0), (0,1), (1,1) */
+                long long a = xh[ox * n + i];
+                if (a < -512 || a >= 512) Py_RETURN_FALSE;
+                long long b = perm[a < 0 ? a + 512 : a] + yh[oy * m + j];
+                if (b < -512 || b >= 512) Py_RETURN_FALSE;
+                long long d = perm[b < 0 ? b + 512 : b] - 1;
+                if (d < -256 || d >= 256) Py_RETURN_FALSE;
+                if (d < 0) d += 256;
+                double grad = xr[ox * n + i] * dirs[2 * d] + yr[oy * m + j] * dirs[2 * d + 1];
+                total = total + (xp[ox * n + i] * yp[oy * m + j]) * grad;
             }
+            out[i * m + j] = total;
         }
     }
-    PyMem_Free(xs);
-    PyMem_Free(ys);
-    return PyBool_FromLong(inside);
+    Py_RETURN_TRUE;
 }
 
 /* ---- the kernels one by one, for the differential tests ------------------------------------ */
@@ -801,7 +770,7 @@ static PyMethodDef METHODS[] = {
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL, "step(ctx, k) -> 0 ok, 1 fell, 2 needs the Python step"},
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
     {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
-    {"fbm", (PyCFunction)(void (*)(void))fbm, METH_FASTCALL, "fbm(perm, dirs, x_dim, y_dim, octaves, per, out) -> False where an index leaves the permutation"},
+    {"corner_sums", (PyCFunction)(void (*)(void))corner_sums, METH_FASTCALL, "corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out) -> False where an index leaves the permutation"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},
     {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error"},

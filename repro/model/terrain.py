@@ -40,7 +40,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Callable, Optional
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -112,43 +113,53 @@ def webots_directions() -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _noise(x: np.ndarray, y: np.ndarray, per: int, dirs: np.ndarray, perm: np.ndarray) -> np.ndarray:
+AxisTerms = tuple[np.ndarray, np.ndarray, np.ndarray]  # per corner offset 0 and 1: v - g, falloff, hash index
+# A faster twin of the corner sums of _noise on a grid (the sim layer passes repro.sim.native_loop's C one):
+# (x's AxisTerms, y's, perm, dirs) -> the (n, m) sums, or None to leave them to _noise.
+CornerSums = Callable[[AxisTerms, AxisTerms, np.ndarray, np.ndarray], "np.ndarray | None"]
+
+
+def _axis_terms(v: np.ndarray, per: int) -> AxisTerms:
+    """What the four corners share along one axis, per corner offset (0, 1), stacked on a first axis of 2:
+    computed once per axis value, the same operations on the same values as per corner, so the same bits."""
+    iv = np.floor(v)
+    r, poly, hashed = [], [], []
+    for o in (0, 1):
+        g = iv + o
+        dist = np.abs(v - g)
+        r.append(v - g)
+        poly.append(1 - 6 * dist**5 + 15 * dist**4 - 10 * dist**3)  # 1 - quintic fade: the PROTO's "surflet"
+        hashed.append(g.astype(np.int64) % per)
+    return np.stack(r), np.stack(poly), np.stack(hashed)
+
+
+def _noise(x: np.ndarray, y: np.ndarray, per: int, dirs: np.ndarray, perm: np.ndarray,
+           corners: CornerSums | None = None) -> np.ndarray:  # fmt: skip
     """At the grid of x (a column, shape (n, 1)) by y (a row, (1, m)), or at points (x, y) of one shape:
-    what depends on one axis is computed on that axis only, the rest element by element, broadcast."""
-    int_x = np.floor(x)
-    int_y = np.floor(y)
+    what depends on one axis is computed on that axis only, the rest element by element, broadcast (on a
+    grid, the corner sums by `corners` where given: the transcendental part, the falloff, stays numpy's)."""
+    (xr, xp, xh), (yr, yp, yh) = _axis_terms(x, per), _axis_terms(y, per)
+    if corners is not None and x.ndim == y.ndim == 2 and x.shape[1] == 1 and y.shape[0] == 1:
+        sums = corners((xr[:, :, 0], xp[:, :, 0], xh[:, :, 0]), (yr[:, 0], yp[:, 0], yh[:, 0]), perm, dirs)
+        if sums is not None:
+            return sums
     total = np.zeros(np.broadcast_shapes(x.shape, y.shape))
-    # Per axis and corner offset (0 or 1), what the four corners share: computed once each, the same
-    # operations on the same values as per corner, so the same bits.
-    axis = {}
-    for name, v, iv in (("x", x, int_x), ("y", y, int_y)):
-        for o in (0, 1):
-            g = iv + o
-            dist = np.abs(v - g)
-            # 1 - quintic fade: the PROTO's "surflet" falloff.
-            poly = 1 - 6 * dist**5 + 15 * dist**4 - 10 * dist**3
-            axis[name, o] = (v - g, poly, g.astype(np.int64) % per)
     # Corner order of the JS sum: (0,0) + (1,0) + (0,1) + (1,1).
     for ox, oy in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        (rx, poly_x, hx), (ry, poly_y, hy) = axis["x", ox], axis["y", oy]
-        hashed = perm[perm[hx] + hy]
+        hashed = perm[perm[xh[ox]] + yh[oy]]
         d = dirs[hashed - 1]
-        grad = rx * d[..., 0] + ry * d[..., 1]
-        total = total + poly_x * poly_y * grad
+        grad = xr[ox] * d[..., 0] + yr[oy] * d[..., 1]
+        total = total + xp[ox] * yp[oy] * grad
     return total
 
 
-def _fbm(x: np.ndarray, y: np.ndarray, per: int, octs: int, dirs: np.ndarray, perm: np.ndarray) -> np.ndarray:
+def _fbm(x: np.ndarray, y: np.ndarray, per: int, octs: int, dirs: np.ndarray, perm: np.ndarray,
+         corners: CornerSums | None = None) -> np.ndarray:  # fmt: skip
     val = np.zeros(np.broadcast_shapes(x.shape, y.shape))
     for o in range(octs):
         f = 2.0**o
-        val = val + (0.5**o * _noise(x * f, y * f, int(per * f), dirs, perm))
+        val = val + (0.5**o * _noise(x * f, y * f, int(per * f), dirs, perm, corners))
     return val
-
-
-# A faster twin of _fbm on the PROTO's grid, the same bits (the sim layer passes repro.sim.native_loop's C one):
-# (perm, dirs, x_dim, y_dim, octaves, per) -> the (x_dim, y_dim) noise, or None to leave it to _fbm.
-GridNoise = Callable[[np.ndarray, np.ndarray, int, int, int, int], Optional[np.ndarray]]
 
 
 def _gaussian2d(x: np.ndarray, y: np.ndarray, amp: float, cx: float, cy: float, sx: float, sy: float) -> np.ndarray:
@@ -163,15 +174,15 @@ def _proto_height_sequence(
     seed: int,
     flat_center: bool = False,
     flat_bounds: bool = False,
-    noise: GridNoise | None = None,
+    corners: CornerSums | None = None,
 ) -> np.ndarray:
     """The PROTO's ``height [...]`` list, in the order the template emits it (R2023b loops)."""
-    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds, noise) * size_z).ravel()
+    return (_proto_unit_heights(x_dim, y_dim, octaves, seed, flat_center, flat_bounds, corners) * size_z).ravel()
 
 
 @lru_cache(maxsize=64)
 def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_center: bool, flat_bounds: bool,
-                        noise: GridNoise | None = None) -> np.ndarray:  # fmt: skip
+                        corners: CornerSums | None = None) -> np.ndarray:  # fmt: skip
     """The PROTO's heights before its last step, the scaling by size.y: the noise of a seed, kept for the
     runs that differ in the amplitude only (a terrain-height sweep draws each seed's noise once)."""
     perm = webots_permutation(seed)
@@ -183,8 +194,7 @@ def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_ce
     x = (i / x_dim)[:, None]
     y = (j / y_dim)[None, :]
     if octaves > 0:
-        fbm = None if noise is None else noise(perm, dirs, x_dim, y_dim, octaves, _PERLIN_SIZE)
-        height = 0.5 * (1.0 + (_fbm(x, y, _PERLIN_SIZE, octaves, dirs, perm) if fbm is None else fbm))
+        height = 0.5 * (1.0 + _fbm(x, y, _PERLIN_SIZE, octaves, dirs, perm, corners))
     else:
         height = np.ones((x_dim, y_dim))
     if flat_center:
@@ -195,13 +205,13 @@ def _proto_unit_heights(x_dim: int, y_dim: int, octaves: int, seed: int, flat_ce
     return height
 
 
-def webots_raw_heights(cfg: UnevenTerrain, seed: int, noise: GridNoise | None = None) -> np.ndarray:
+def webots_raw_heights(cfg: UnevenTerrain, seed: int, corners: CornerSums | None = None) -> np.ndarray:
     """The unmodified PROTO surface, shape (y_dim, x_dim), rows along +y, columns along +x.
 
     ElevationGrid vertex (p, q) takes ``height[p + q*xDimension]``; that is exactly a row-major
     (y_dim, x_dim) reshape of the emitted list, which is also MuJoCo's hfield order.
     """
-    seq = _proto_height_sequence(cfg.x_dim, cfg.y_dim, cfg.height, cfg.octaves, seed, noise=noise)
+    seq = _proto_height_sequence(cfg.x_dim, cfg.y_dim, cfg.height, cfg.octaves, seed, corners=corners)
     return seq.reshape(cfg.y_dim, cfg.x_dim)
 
 
@@ -236,14 +246,14 @@ def _grid_coords(n: int, extent: float) -> np.ndarray:
     return np.linspace(-0.5 * extent, 0.5 * extent, n)
 
 
-def webots_uneven_heights(cfg: UnevenTerrain, seed: int, noise: GridNoise | None = None) -> np.ndarray:
+def webots_uneven_heights(cfg: UnevenTerrain, seed: int, corners: CornerSums | None = None) -> np.ndarray:
     """Absolute heights [m], shape (y_dim, x_dim) (MuJoCo hfield order), grid centred on 0.
 
     With ``cfg.flat_start > 0`` nodes within ``flat_start`` of the origin (a square, Chebyshev
     distance) are set to the raw surface height at the origin, and a smoothstep over
     ``FLAT_PAD_BLEND`` metres joins the pad to the noise so the robot starts level without a step.
     """
-    raw = webots_raw_heights(cfg, seed, noise)
+    raw = webots_raw_heights(cfg, seed, corners)
     if cfg.flat_start <= 0.0:
         return raw
     h0 = float(_triangulated(raw, cfg.size_x, cfg.size_y, np.array(0.0), np.array(0.0)))
@@ -397,15 +407,16 @@ def _add_hfield(root: mjcf.RootElement, surface: TerrainSurface, friction: float
     return surface
 
 
-def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int, noise: GridNoise | None = None) -> TerrainSurface:
+def terrain_surface(cfg: FlatTerrain | PlaneTerrain | UnevenTerrain, seed: int,
+                    corners: CornerSums | None = None) -> TerrainSurface:  # fmt: skip
     """A built-in ground's surface description alone (no MJCF): what its builder makes the geoms from
-    (`noise`: a faster twin of the uneven ground's noise, the same bits)."""
+    (`corners`: a faster twin of the uneven ground's noise corner sums, the same bits)."""
     if isinstance(cfg, PlaneTerrain):
         return TerrainSurface("plane", None, math.inf, math.inf, 0.0, 0.0)
     if isinstance(cfg, FlatTerrain):
         heights = np.zeros((cfg.y_dim, cfg.x_dim))
     else:
-        heights = webots_uneven_heights(cfg, seed, noise)
+        heights = webots_uneven_heights(cfg, seed, corners)
     return surface_from_heights(cfg.kind, heights, cfg.size_x, cfg.size_y)
 
 

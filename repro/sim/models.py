@@ -35,7 +35,7 @@ import numpy as np
 
 from repro.config.schema import RunConfig
 from repro.model.terrain import TerrainSurface, compiled_hfield_data, hfield_placement, terrain_surface
-from repro.sim.native_loop import grid_noise
+from repro.sim.native_loop import corner_sums
 
 # Structures a worker keeps (each a few hundred kB): physics-sensitivity cycles through 18 per grid point.
 CACHE_SIZE = 32
@@ -95,14 +95,14 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
             entry = _remember(key, _entry(model, surface))
             _save(path, model)
         else:  # a structure of the height grids: the file's heights are another run's, written over below
-            entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)))
+            entry = _remember(key, _entry(loaded, terrain_surface(cfg.terrain, cfg.terrain_seed, corner_sums)))
     _cache.move_to_end(key)
     model = copy.copy(entry.model)
     if cfg.terrain.kind not in HEIGHT_GRIDS:  # the whole ground is in the key: the compiled one is this run's
         return model, entry.surface
-    # every run's heights from the same noise kernel, its compile's too (whose MJCF builder used the array
-    # version: the same bits where grid_noise runs at all)
-    terrain = terrain_surface(cfg.terrain, cfg.terrain_seed, grid_noise)
+    # a run's heights with the noise's corner sums in C (a compile's too: its MJCF builder's came from numpy,
+    # the same bits by construction, and one path for every run is the simpler one to trust)
+    terrain = terrain_surface(cfg.terrain, cfg.terrain_seed, corner_sums)
     if entry.hfield >= 0:
         _write_heights(model, entry, terrain)
     return model, terrain

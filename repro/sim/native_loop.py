@@ -144,38 +144,23 @@ def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def grid_noise(perm: np.ndarray, dirs: np.ndarray, x_dim: int, y_dim: int, octaves: int, per: int) -> np.ndarray | None:
-    """terrain._fbm on the PROTO's grid in C (_native.fbm: the array version's operations in its order,
-    tests/test_native_kernels.py), the uneven ground's noise a run computes for its seed (compiled or not,
-    repro.sim.models). None, and the array version runs, where the extension is not built, where its pow
-    does not give numpy's bits on this machine (numpy may use a SIMD pow of its own: checked once per
-    process), or where an index would leave the permutation (the array version then raises)."""
-    if not _noise_agrees():
-        return None
-    return _c_noise(perm, dirs, x_dim, y_dim, octaves, per)
-
-
-def _c_noise(perm: np.ndarray, dirs: np.ndarray, x_dim: int, y_dim: int, octaves: int, per: int) -> np.ndarray | None:
+def corner_sums(tx: Any, ty: Any, perm: np.ndarray, dirs: np.ndarray) -> np.ndarray | None:
+    """terrain._noise's corner sums on a grid in C (_native.corner_sums: the array version's operations in
+    its order on the axis terms numpy computed, tests/test_native_kernels.py), for the uneven ground's noise a
+    run computes for its seed; None where the extension is not built or an index would leave the permutation
+    (the array version then runs, and raises)."""
     from repro.sim.steppers import _native
 
-    perm, dirs = np.ascontiguousarray(perm, dtype=np.int64), np.ascontiguousarray(dirs, dtype=np.float64)
-    if _native is None or perm.shape != (512,) or dirs.shape != (256, 2):
+    if _native is None:
         return None
-    out = np.empty((x_dim, y_dim))
-    return out if _native.fbm(perm.ctypes.data, dirs.ctypes.data, x_dim, y_dim, octaves, per, out.ctypes.data) else None
-
-
-@lru_cache(maxsize=1)
-def _noise_agrees() -> bool:
-    """The C noise gives the array version's bits here, on the default grid of two seeds (~3 ms, once)."""
-    from repro.model import terrain
-
-    dirs = terrain.webots_directions()
-    x = (np.arange(49, -1, -1, dtype=np.float64) / 50)[:, None]
-    y = (np.arange(50, dtype=np.float64) / 50)[None, :]
-    for seed in (0, 1):
-        perm = terrain.webots_permutation(seed)
-        got = _c_noise(perm, dirs, 50, 50, 3, terrain._PERLIN_SIZE)
-        if got is None or got.tobytes() != terrain._fbm(x, y, terrain._PERLIN_SIZE, 3, dirs, perm).tobytes():
-            return False
-    return True
+    (xr, xp, xh), (yr, yp, yh) = ([np.ascontiguousarray(a, dtype=t) for a, t in zip(terms, (np.float64, np.float64, np.int64))]
+                                  for terms in (tx, ty))  # fmt: skip
+    perm, dirs = np.ascontiguousarray(perm, dtype=np.int64), np.ascontiguousarray(dirs, dtype=np.float64)
+    n, m = xr.shape[-1], yr.shape[-1]
+    if perm.shape != (512,) or dirs.shape != (256, 2) or any(a.shape != (2, n) for a in (xr, xp, xh)) or any(
+            a.shape != (2, m) for a in (yr, yp, yh)):  # fmt: skip
+        return None
+    out = np.empty((n, m))
+    ok = _native.corner_sums(perm.ctypes.data, dirs.ctypes.data, xr.ctypes.data, xp.ctypes.data, xh.ctypes.data,
+                             yr.ctypes.data, yp.ctypes.data, yh.ctypes.data, n, m, out.ctypes.data)  # fmt: skip
+    return out if ok else None
