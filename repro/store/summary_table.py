@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 
 SUMMARY_TABLES = ("summary.csv", "summary.parquet")
 _FLATTENED = ("terrain", "axes", "traceback", "conditions")
-_INT64_LIMIT = 2**63  # an int at or beyond it is no int64: pandas keeps such a column as objects
+_INT64_LIMIT = 2**63  # an int of this size or more (either sign) is left to pandas, which may keep it as an object
 
 
 def table_rows(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
