@@ -129,6 +129,13 @@ LOOP_FIELDS: tuple[Field, ...] = (
     Field("inner_rows", "double*", 1, "ContactLog.buffer (n_rows x inner x nsensor)"),
     Field("pushes", "double*", 1, "conditions.push_forces (n_rows x 3); 0: no pushes"),
     Field("trunk_force", "double*", 1, "mjData.xfrc_applied[trunk, 0:3]"),
+    # each row's kinematics as its period's first mj_step computed them (the state it logged: mj_step's
+    # mj_forward runs on the state before it integrates), so the timeseries need no replay of that row
+    Field("kinematics", "double*", 1, "NativeLoop.kinematics (n_rows x (3 nsite + 9)); 0: not captured"),
+    Field("captured", "int*", 1, "NativeLoop.captured (n_rows): 1 where the row's kinematics were captured"),
+    Field("site_xpos", "double*", 1, "mjData.site_xpos"),
+    Field("nsite", "long", 1, "mjModel.nsite"),
+    Field("frame_xmat", "double*", 1, "mjData.xmat[trunk]"),
 )
 LOOP_NAMES = frozenset(f.name for f in LOOP_FIELDS)
 MAX_NU = 16  # room for the loop's copies of ctrl

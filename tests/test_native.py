@@ -125,3 +125,44 @@ def test_a_mujoco_error_in_the_c_loop_raises_as_the_bindings_do(monkeypatch):
         with pytest.raises(mujoco.FatalError, match="mj_step: invalid integrator"):
             run_episode(cfg, backend=backend)
     assert handler.value == before
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "Euler", "implicit", "RK4"])
+def test_kinematics_captured_in_the_loop_are_the_replayed_ones(integrator, monkeypatch):
+    """The C loop keeps each row's site positions and trunk frame from its period's first mj_step (whose
+    mj_forward poses the logged state) instead of replaying the row: the same columns as the Python loop's
+    replay of every row, for each integrator; RK4 (posed at its stages) replays every row, and so does an
+    episode after a divergence; a fall's last row (no physics step) is replayed."""
+    from repro.sim import episode, native_loop
+
+    loops = []
+
+    class Recorded(native_loop.NativeLoop):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            loops.append(self)
+
+    monkeypatch.setattr(episode, "NativeLoop", Recorded)
+    a, b = _both({"physics": {"integrator": integrator}, "seed": 5})
+    _assert_same(a, b)
+    captured = int(loops[-1].captured.sum())
+    assert captured == (0 if integrator == "RK4" else len(b.timeseries))
+
+
+def test_a_fall_and_a_divergence_replay_what_the_loop_did_not_capture(monkeypatch):
+    from repro.sim import episode, native_loop
+
+    loops = []
+
+    class Recorded(native_loop.NativeLoop):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            loops.append(self)
+
+    monkeypatch.setattr(episode, "NativeLoop", Recorded)
+    fell = _both({"duration": 8.0, "robot": {"foot": {"shape": "sphere", "radius": 0.03}}})
+    _assert_same(*fell)
+    assert fell[1].status == "fell" and int(loops[-1].captured.sum()) == len(fell[1].timeseries) - 1
+    diverged = _both({"robot": {"torque_limit": 1e12}, "controller": {"swing_pd": {"kp": 1e10, "kd": 1e8}}})
+    _assert_same(*diverged)
+    assert diverged[1].status == "diverged" and not loops[-1]._capturing

@@ -182,6 +182,59 @@ def test_terrain_heights_of_arrays(c, rng):
     assert heights_at(flat, np.zeros(3), np.ones(3)).tolist() == [0.07] * 3
 
 
+class _Feet:
+    """Sensor addresses per leg, as repro.sim.physics.FootSensors has them, on a made-up sensordata layout."""
+
+    def __init__(self, rng, nsensor: int) -> None:
+        starts = rng.permutation(np.arange(0, nsensor - 7, 7))[:4]  # 4 contact blocks of 7
+        free = np.setdiff1d(np.arange(nsensor - 3), np.concatenate([np.arange(a, a + 7) for a in starts]))
+        self.contact_sensors = starts
+        self.foot_pos_sensors, self.foot_linvel_sensors, self.foot_angvel_sensors = (rng.choice(free, 4) for _ in range(3))
+
+
+def test_contact_table(c, rng):
+    """_native.contact_table (through contacts.episode_contact_arrays) against contacts.contact_arrays on
+    physics_rate_sensordata, bit for bit: feet in and out of contact, contact points on the patch, on its
+    edges and grid lines and beyond it, one or more physics steps per period, a log whose last period did
+    not run its physics (a fall), the control rows a strided view of the log as in an episode."""
+    from repro.sim.contacts import ContactLog, contact_arrays, episode_contact_arrays, physics_rate_sensordata
+    from repro.sim.native_loop import contact_table
+
+    for trial in range(10):
+        nrow, ncol = (int(v) for v in rng.integers(2, 30, 2))
+        size_x, size_y = (float(v) for v in rng.uniform(1.0, 12.0, 2))
+        surface = TerrainSurface("uneven", rng.uniform(-0.1, 0.3, size=(nrow, ncol)), size_x, size_y, 0.02, 0.0)
+        nsensor, substeps, n_ctl = 40, int(rng.integers(1, 5)), int(rng.integers(2, 300))
+        feet = _Feet(rng, nsensor)
+        log = rng.standard_normal((n_ctl, 7 + nsensor + 5))  # the control rows' sensordata: columns 7.. of it
+        clog = ContactLog(n_ctl, substeps, nsensor)
+        clog.buffer[:] = rng.standard_normal(clog.buffer.shape)
+        clog.tail = rng.standard_normal(nsensor)
+        clog.periods = n_ctl - int(rng.integers(0, 2))
+        for rows in (log[:, 7 : 7 + nsensor], clog.buffer.reshape(-1, nsensor), clog.tail[None]):
+            for leg, a in enumerate(feet.contact_sensors):
+                rows[:, a] = rng.choice([0.0, 1.0, 2.0, 4.0], len(rows), p=[0.4, 0.3, 0.2, 0.1])
+                where = rng.choice(4, len(rows))  # the point: on the patch, an edge, a grid line, beyond
+                rows[:, a + 4] = np.select([where == 0, where == 1, where == 2],
+                                           [rng.uniform(-0.5, 0.5, len(rows)) * size_x, np.full(len(rows), 0.5 * size_x),
+                                            rng.integers(0, ncol, len(rows)) * size_x / (ncol - 1) - 0.5 * size_x],
+                                           rng.uniform(0.51, 2.0, len(rows)) * size_x)  # fmt: skip
+                rows[:, a + 5] = rng.uniform(-0.6, 0.6, len(rows)) * size_y
+        ctl = log[:, 7 : 7 + nsensor]
+        want = contact_arrays(physics_rate_sensordata(ctl, clog), feet, surface, 0.0025)
+        got = episode_contact_arrays(ctl, clog, feet, surface, 0.0025, native=True)
+        assert contact_table(ctl, clog, feet, surface, 0.0025, 1e-3) is not None
+        assert list(got) == list(want)
+        for name in want:
+            assert got[name].dtype == want[name].dtype and got[name].tobytes() == want[name].tobytes(), (trial, name)
+    # where C does not apply, the numpy table
+    plane = TerrainSurface("plane", None, 0.0, 0.0, 0.0, 0.0)
+    assert contact_table(ctl, clog, feet, plane, 0.0025, 1e-3) is None
+    feet.foot_angvel_sensors = np.array([0, 1, 2, nsensor - 2])  # a vector past sensordata's end
+    with pytest.raises(IndexError, match="sensor address"):
+        contact_table(ctl, clog, feet, surface, 0.0025, 1e-3)
+
+
 def test_terrain_noise(c, rng):
     """_native.corner_sums (through native_loop.corner_sums) against terrain._noise's own corner sums, bit for
     bit, on the axis terms numpy computes (the falloff's powers stay numpy's, so this holds on any machine):

@@ -1,7 +1,9 @@
 """Issue 20: the speed work changes no result. Golden values of 17 runs made at d1b3001 (before it):
 fallen, pushed (sagittal, lateral, 0-80 N s), uneven, latency, cylinder-foot runs through `execute_run`,
 the worker's function: every summary metric, a hash of every column of timeseries.parquet and
-contacts.parquet, their schemas and config.yaml's content (but the fields added since, at their defaults) must be the same, bit for bit.
+contacts.parquet, their schemas (but the fields' nullability: the fixture's tree declared every field nullable,
+table format 1; format 2 declares a field without nulls not-null, repro.store.runstore.TABLE_FORMAT) and config.yaml's
+content (but the fields added since, at their defaults) must be the same, bit for bit.
 
 The fixture is written by this file run as a script on the tree to compare against:
 `PYTHONPATH=TREE python tests/test_speed_identity.py tests/data/speed_golden.json` (the configs are
@@ -37,10 +39,18 @@ def run_values(experiment: str, cfg_json: dict, axes: dict, root: Path) -> dict:
     tables = {}
     for name in ("timeseries.parquet", "contacts.parquet"):
         t = pq.read_table(folder / name)
-        tables[name] = {"schema": str(t.schema.remove_metadata()),
+        tables[name] = {"schema": _schema_text(t.schema),
                         "cols": {c: _sha(t.column(c).to_numpy().tobytes()) for c in t.column_names}}  # fmt: skip
     return {"status": s["status"], "fall_time_s": s["fall_time_s"], "metrics": {k: s[k] for k in METRICS},
             "tables": tables, "config_yaml": _config_sha(folder / "config.yaml")}  # fmt: skip
+
+
+def _schema_text(schema) -> str:
+    """The schema's text without its metadata and with every field nullable (the nullability is the table
+    format's, not the run's: the same columns, values and dtypes either way)."""
+    import pyarrow as pa
+
+    return str(pa.schema([f.with_nullable(True) for f in schema]))
 
 
 # Config fields added after the fixture's tree, at their defaults (issue 16): not a change of the run.

@@ -500,6 +500,12 @@ static int loop_steps(Ctx *c, LoopState *s, long k1) {
             if (i == L->switch_at) memcpy(ctrl, command, nu);
             mj_step(L->model, L->data);
             if (i < L->inner) memcpy(L->inner_rows + (k * L->inner + i) * c->nsensor, c->sensordata, nsd);
+            if (i == 0 && L->kinematics != NULL) { /* row k's state, as mj_step's mj_forward posed it */
+                double *row = L->kinematics + k * (3 * L->nsite + 9);
+                memcpy(row, L->site_xpos, (size_t)(3 * L->nsite) * sizeof(double));
+                memcpy(row + 3 * L->nsite, L->frame_xmat, 9 * sizeof(double));
+                L->captured[k] = 1;
+            }
         }
         s->physics += monotonic_seconds() - t0;
         if (L->late) memcpy(ctrl, command, nu); /* a latency of a whole period: the command acts from the next */
@@ -551,21 +557,23 @@ static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     return Py_BuildValue("(lidO)", s->k, code, s->physics, Py_None);
 }
 
-/* replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error message or None:
- * for each of the log's first n rows, its qpos into `data`, mj_kinematics, then every site's position
- * into sites (n x nsite x 3) and the 9 doubles at xmat into frames (n x 9). */
+/* replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, out, captured) -> error message or None: for
+ * each of the log's first n rows not captured by the loop (captured[k] == 0; captured 0: every row), its
+ * qpos into `data`, mj_kinematics, then every site's position and the 9 doubles at xmat into its row of
+ * out (n x (3 nsite + 9), the loop's kinematics layout). */
 static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 10) { PyErr_SetString(PyExc_TypeError, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames)"); return NULL; }
+    if (nargs != 10) { PyErr_SetString(PyExc_TypeError, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, out, captured)"); return NULL; }
     Ctx *c = PyCapsule_GetPointer(args[0], CAPSULE);
     LoopState *s = c ? PyCapsule_GetPointer(args[1], LOOP_CAPSULE) : NULL;
     if (s == NULL) return NULL;
     long n = PyLong_AsLong(args[2]), nsite = PyLong_AsLong(args[6]);
     void *data = PyLong_AsVoidPtr(args[3]);
     double *qpos = PyLong_AsVoidPtr(args[4]), *site_xpos = PyLong_AsVoidPtr(args[5]), *xmat = PyLong_AsVoidPtr(args[7]);
-    double *sites = PyLong_AsVoidPtr(args[8]), *frames = PyLong_AsVoidPtr(args[9]);
+    double *out = PyLong_AsVoidPtr(args[8]);
+    const int *captured = PyLong_AsVoidPtr(args[9]);
     if (PyErr_Occurred()) return NULL;
     if (n < 0 || n > c->n_rows || nsite < 0) { PyErr_Format(PyExc_IndexError, "replay of %ld rows, the log has %ld", n, c->n_rows); return NULL; }
-    if (!data || !qpos || !site_xpos || !xmat || (n && (!sites || !frames))) {
+    if (!data || !qpos || !site_xpos || !xmat || (n && !out)) {
         PyErr_SetString(PyExc_ValueError, "replay: a null pointer");
         return NULL;
     }
@@ -576,10 +584,12 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     guard_on(&guard, s, &escape);
     if (setjmp(escape) == 0) {
         for (long k = 0; k < n; k++) {
+            if (captured != NULL && captured[k]) continue;
+            double *row = out + k * (3 * nsite + 9);
             memcpy(qpos, c->log + k * c->row, (size_t)c->nq * sizeof(double));
             kinematics(s->p.model, data);
-            memcpy(sites + k * nsite * 3, site_xpos, (size_t)nsite * 3 * sizeof(double));
-            memcpy(frames + k * 9, xmat, 9 * sizeof(double));
+            memcpy(row, site_xpos, (size_t)nsite * 3 * sizeof(double));
+            memcpy(row + 3 * nsite, xmat, 9 * sizeof(double));
         }
     } else failed = 1;
     guard_off(&guard);
@@ -587,8 +597,37 @@ static PyObject *replay(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
-/* heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n): TerrainSurface.heights_at
- * (terrain._triangulated, the array version: its own arithmetic, not height_at's) at n points. */
+/* TerrainSurface.heights_at (terrain._triangulated, the array version: its own arithmetic, not height_at's) on a
+ * grid of nrow x ncol heights, one point at a time; grid_of sets up what is the same for every point. */
+typedef struct {
+    const double *h;
+    long nrow, ncol;
+    double rx, ry, dx, dy, hx, hy, plane;
+} Grid;
+
+static Grid grid_of(const double *h, long nrow, long ncol, double size_x, double size_y, double plane) {
+    Grid g = {h, nrow, ncol, 0.5 * size_x, 0.5 * size_y, 0.0, 0.0, 0.5 * size_x, 0.5 * size_y, plane};
+    g.dx = 2.0 * g.rx / (double)(ncol - 1);
+    g.dy = 2.0 * g.ry / (double)(nrow - 1);
+    return g;
+}
+
+static inline double grid_height(const Grid *g, double xi, double yi) {
+    if (!(fabs(xi) <= g->hx && fabs(yi) <= g->hy)) return g->plane; /* outside, or NaN */
+    long nrow = g->nrow, ncol = g->ncol;
+    double fx = (xi + g->rx) / g->dx, fy = (yi + g->ry) / g->dy; /* np.clip(., 0, n - 1) */
+    fx = fx < 0.0 ? 0.0 : (fx > (double)(ncol - 1) ? (double)(ncol - 1) : fx);
+    fy = fy < 0.0 ? 0.0 : (fy > (double)(nrow - 1) ? (double)(nrow - 1) : fy);
+    long c = (long)floor(fx), r = (long)floor(fy);
+    c = c < 0 ? 0 : (c > ncol - 2 ? ncol - 2 : c);
+    r = r < 0 ? 0 : (r > nrow - 2 ? nrow - 2 : r);
+    double u = fx - (double)c, v = fy - (double)r;
+    const double *h = g->h;
+    double h00 = h[r * ncol + c], h10 = h[r * ncol + c + 1], h01 = h[(r + 1) * ncol + c], h11 = h[(r + 1) * ncol + c + 1];
+    return u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+}
+
+/* heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n): grid_height at n points. */
 static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 10) { PyErr_SetString(PyExc_TypeError, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"); return NULL; }
     const double *h = PyLong_AsVoidPtr(args[0]), *x = PyLong_AsVoidPtr(args[6]), *y = PyLong_AsVoidPtr(args[7]);
@@ -600,21 +639,84 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         PyErr_SetString(PyExc_ValueError, "heights: a grid of at least 2 x 2 and non-null arrays");
         return NULL;
     }
-    double rx = 0.5 * size_x, ry = 0.5 * size_y;
-    double dx = 2.0 * rx / (double)(ncol - 1), dy = 2.0 * ry / (double)(nrow - 1);
-    double hx = 0.5 * size_x, hy = 0.5 * size_y; /* heights_at's "inside" */
-    for (long i = 0; i < n; i++) {
-        double xi = x[i], yi = y[i];
-        if (!(fabs(xi) <= hx && fabs(yi) <= hy)) { out[i] = plane; continue; } /* outside, or NaN */
-        double fx = (xi + rx) / dx, fy = (yi + ry) / dy; /* np.clip(., 0, n - 1) */
-        fx = fx < 0.0 ? 0.0 : (fx > (double)(ncol - 1) ? (double)(ncol - 1) : fx);
-        fy = fy < 0.0 ? 0.0 : (fy > (double)(nrow - 1) ? (double)(nrow - 1) : fy);
-        long c = (long)floor(fx), r = (long)floor(fy);
-        c = c < 0 ? 0 : (c > ncol - 2 ? ncol - 2 : c);
-        r = r < 0 ? 0 : (r > nrow - 2 ? nrow - 2 : r);
-        double u = fx - (double)c, v = fy - (double)r;
-        double h00 = h[r * ncol + c], h10 = h[r * ncol + c + 1], h01 = h[(r + 1) * ncol + c], h11 = h[(r + 1) * ncol + c + 1];
-        out[i] = u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+    Grid g = grid_of(h, nrow, ncol, size_x, size_y, plane);
+    for (long i = 0; i < n; i++) out[i] = grid_height(&g, x[i], y[i]);
+    Py_RETURN_NONE;
+}
+
+/* contacts.parquet's arithmetic, as contacts.contact_arrays computes it in numpy (its reference), in its
+ * order of operations: the sums of three products in the order numpy's einsum and norm sum them
+ * (contacts._dot3, _norm3), np.cross written out, the normal by central differences of grid_height. */
+static inline double dot3(const double a[3], const double b[3]) { return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]; }
+static inline double norm3(const double a[3]) { return sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2]); }
+
+/* contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, heights, nrow, ncol,
+ * size_x, size_y, plane_height, timestep, slope_step, out): the table's 21 columns (contacts.COLUMNS) into
+ * out, (21, periods * (inner + 1)) row-major, straight from the episode's sensor buffers: physics step j of
+ * period k is inner row (k, j) for j < inner, else control row k + 1 (row stride ctl_stride doubles) or,
+ * after the last control row, `tail` (contacts.physics_rate_sensordata's order). adr: 16 sensordata
+ * addresses, per leg the contact sensor (count, force xyz, point xyz), the foot site's position,
+ * linear and angular velocity. */
+static PyObject *contact_table(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 18) {
+        PyErr_SetString(PyExc_TypeError, "contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, "
+                                         "heights, nrow, ncol, size_x, size_y, plane_height, timestep, slope_step, out)");
+        return NULL;
+    }
+    const double *ctl = PyLong_AsVoidPtr(args[0]), *inner_rows = PyLong_AsVoidPtr(args[3]), *tail = PyLong_AsVoidPtr(args[5]);
+    const long long *adr = PyLong_AsVoidPtr(args[8]);
+    const double *h = PyLong_AsVoidPtr(args[9]);
+    double *out = PyLong_AsVoidPtr(args[17]);
+    long stride = PyLong_AsLong(args[1]), n_ctl = PyLong_AsLong(args[2]), inner = PyLong_AsLong(args[4]);
+    long periods = PyLong_AsLong(args[6]), nsensor = PyLong_AsLong(args[7]), nrow = PyLong_AsLong(args[10]);
+    long ncol = PyLong_AsLong(args[11]);
+    double size_x = PyFloat_AsDouble(args[12]), size_y = PyFloat_AsDouble(args[13]), plane = PyFloat_AsDouble(args[14]);
+    double timestep = PyFloat_AsDouble(args[15]), e = PyFloat_AsDouble(args[16]);
+    if (PyErr_Occurred()) return NULL;
+    if (!ctl || !tail || !adr || !h || !out || (inner && !inner_rows) || nrow < 2 || ncol < 2 || inner < 0 ||
+        periods < 0 || periods > n_ctl || stride < nsensor) {
+        PyErr_SetString(PyExc_ValueError, "contact_table: non-null arrays, a grid of at least 2 x 2, periods <= control rows");
+        return NULL;
+    }
+    for (int i = 0; i < 16; i++) {
+        if (adr[i] < 0 || adr[i] + (i < 4 ? 7 : 3) > nsensor) {
+            PyErr_Format(PyExc_IndexError, "contact_table: sensor address %lld outside sensordata (%ld)", adr[i], nsensor);
+            return NULL;
+        }
+    }
+    Grid g = grid_of(h, nrow, ncol, size_x, size_y, plane);
+    long substeps = inner + 1, n = periods * substeps;
+    double *t_s = out, *count = out + n, *fn = out + 5 * n, *ft = out + 9 * n, *vz = out + 13 * n, *slip = out + 17 * n;
+    for (long j = 0; j < n; j++) {
+        long k = j / substeps, s = j % substeps;
+        const double *row = s < inner ? inner_rows + (k * inner + s) * nsensor : (k + 1 < n_ctl ? ctl + (k + 1) * stride : tail);
+        t_s[j] = (double)j * timestep;
+        for (int leg = 0; leg < 4; leg++) {
+            const double *c = row + adr[leg], *pos = row + adr[4 + leg], *lin = row + adr[8 + leg], *ang = row + adr[12 + leg];
+            long at = leg * n + j;
+            count[at] = c[0];
+            vz[at] = lin[2];
+            if (!(c[0] > 0)) {
+                fn[at] = 0.0, ft[at] = 0.0, slip[at] = NAN;
+                continue;
+            }
+            double force[3] = {-c[1], -c[2], -c[3]}, px = c[4], py = c[5], pz = c[6];
+            double gx = (grid_height(&g, px + e, py) - grid_height(&g, px - e, py)) / (2.0 * e);
+            double gy = (grid_height(&g, px, py + e) - grid_height(&g, px, py - e)) / (2.0 * e);
+            double raw[3] = {-gx, -gy, 1.0}, length = norm3(raw);
+            double normal[3] = {raw[0] / length, raw[1] / length, raw[2] / length};
+            double f_n = dot3(force, normal);
+            double tangent[3] = {force[0] - f_n * normal[0], force[1] - f_n * normal[1], force[2] - f_n * normal[2]};
+            fn[at] = f_n;
+            ft[at] = norm3(tangent);
+            /* the foot's material point at the contact point: v_site + omega x (p_c - p_site) */
+            double r[3] = {px - pos[0], py - pos[1], pz - pos[2]};
+            double v[3] = {lin[0] + (ang[1] * r[2] - ang[2] * r[1]), lin[1] + (ang[2] * r[0] - ang[0] * r[2]),
+                           lin[2] + (ang[0] * r[1] - ang[1] * r[0])};
+            double v_n = dot3(v, normal);
+            double v_t[3] = {v[0] - v_n * normal[0], v[1] - v_n * normal[1], v[2] - v_n * normal[2]};
+            slip[at] = norm3(v_t);
+        }
     }
     Py_RETURN_NONE;
 }
@@ -770,10 +872,11 @@ static PyMethodDef METHODS[] = {
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL, "step(ctx, k) -> 0 ok, 1 fell, 2 needs the Python step"},
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
     {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
+    {"contact_table", (PyCFunction)(void (*)(void))contact_table, METH_FASTCALL, "contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, heights, nrow, ncol, size_x, size_y, plane_height, timestep, slope_step, out)"},
     {"corner_sums", (PyCFunction)(void (*)(void))corner_sums, METH_FASTCALL, "corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out) -> False where an index leaves the permutation"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},
-    {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, sites, frames) -> error"},
+    {"replay", (PyCFunction)(void (*)(void))replay, METH_FASTCALL, "replay(ctx, loop, n, data, qpos, site_xpos, nsite, xmat, out, captured) -> error"},
     KERNEL_ENTRY(mod1, "x % 1.0"),
     KERNEL_ENTRY(quat_to_rpy, "physics.quat_to_rpy"),
     KERNEL_ENTRY(forward, "kinematics.forward"),

@@ -68,7 +68,28 @@ def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     gx = (heights_at(terrain, x + e, y) - heights_at(terrain, x - e, y)) / (2 * e)
     gy = (heights_at(terrain, x, y + e) - heights_at(terrain, x, y - e)) / (2 * e)
     n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+    return n / _norm3(n)[:, None] if n.ndim == 2 else n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+# Sums of three products, written out in the order numpy summed them when the golden values were made
+# (tests/test_speed_identity.py): einsum("ni,ni->n") as (0 + 2) + 1 (its two-lane sum), np.linalg.norm along
+# the last axis as (0 + 1) + 2. Written out, they no longer depend on numpy's SIMD width, and the C table
+# (_native.contact_table: dot3, norm3) does the same operations.
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
+
+
+def _norm3(a: np.ndarray) -> np.ndarray:
+    return np.sqrt((a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]) + a[:, 2] * a[:, 2])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of (n, 3) rows, its operations (without its broadcasting machinery: a third of the table's time)."""
+    out = np.empty(a.shape)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.DataFrame:
@@ -79,7 +100,8 @@ def contact_table(sensordata: np.ndarray, ids, terrain, timestep: float) -> pd.D
 
 
 def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dict[str, np.ndarray]:
-    """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each."""
+    """The columns above from physics-rate sensordata rows (n, nsensordata): one contiguous array each.
+    The reference of the C table (episode_contact_arrays), tests/test_native_kernels.py."""
     n = len(sensordata)
     count = sensordata[:, ids.contact_sensors]
     touching = count > 0
@@ -93,20 +115,39 @@ def contact_arrays(sensordata: np.ndarray, ids, terrain, timestep: float) -> dic
 
     force, point = -at(ids.contact_sensors, 1), at(ids.contact_sensors, 4)
     normal = surface_normals(terrain, point[:, 0], point[:, 1])
-    fn_t = np.einsum("ni,ni->n", force, normal)
-    ft_t = np.linalg.norm(force - fn_t[:, None] * normal, axis=-1)
+    fn_t = _dot3(force, normal)
+    ft_t = _norm3(force - fn_t[:, None] * normal)
     # velocity of the foot's material point at the contact point: v_site + omega x (p_c - p_site)
-    v_point = at(ids.foot_linvel_sensors) + np.cross(at(ids.foot_angvel_sensors), point - at(ids.foot_pos_sensors))
-    v_normal = np.einsum("ni,ni->n", v_point, normal)
+    v_point = at(ids.foot_linvel_sensors) + _cross(at(ids.foot_angvel_sensors), point - at(ids.foot_pos_sensors))
+    v_normal = _dot3(v_point, normal)
     fn, ft, slip = np.zeros(count.shape), np.zeros(count.shape), np.full(count.shape, np.nan)
     fn[touching], ft[touching] = fn_t, ft_t
-    slip[touching] = np.linalg.norm(v_point - v_normal[:, None] * normal, axis=-1)
+    slip[touching] = _norm3(v_point - v_normal[:, None] * normal)
     vz = sensordata[:, np.asarray(ids.foot_linvel_sensors) + 2]
     data = np.empty((len(COLUMNS), n))  # (columns, rows): each block written once into its rows
     data[0] = np.arange(n) * timestep
     for k, block in enumerate((count, fn, ft, vz, slip)):
         data[1 + 4 * k : 5 + 4 * k] = block.T
+    return named_columns(data)
+
+
+def named_columns(data: np.ndarray) -> dict[str, np.ndarray]:
+    """(columns, rows) in COLUMNS order -> the table's arrays by name (the contact counts as int8)."""
     arrays = dict(zip(COLUMNS, data))
     for col in contact_cols("n"):
         arrays[col] = arrays[col].astype(np.int8)
     return arrays
+
+
+def episode_contact_arrays(control_sensordata: np.ndarray, clog: ContactLog, ids, terrain, timestep: float,
+                           native: bool = False) -> dict[str, np.ndarray]:  # fmt: skip
+    """contact_arrays(physics_rate_sensordata(...)). `native` (the episode ran the C loop): in C where the
+    ground is a heightfield whose heights C computes (repro.sim.native_loop.contact_table: the same
+    operations, read straight from the episode's buffers), else in numpy, the reference (so the Python
+    loop's episodes, which tests/test_native.py compares with the C loop's, make their table in numpy)."""
+    from repro.sim.native_loop import contact_table
+
+    data = contact_table(control_sensordata, clog, ids, terrain, timestep, SLOPE_STEP_M) if native else None
+    if data is None:
+        return contact_arrays(physics_rate_sensordata(control_sensordata, clog), ids, terrain, timestep)
+    return named_columns(data)

@@ -27,7 +27,7 @@ from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
 from repro.sim.models import scene_model
-from repro.sim.contacts import ContactLog, contact_arrays, physics_rate_sensordata
+from repro.sim.contacts import ContactLog, episode_contact_arrays
 from repro.sim.engines import make_engine
 from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop
 from repro.sim.native_loop import applies as native_loop_applies
@@ -119,7 +119,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     # the C loop where the C step runs on MuJoCo (repro.sim.native_loop); this file's loop is its reference
     native = None
     if native_loop_applies(step, engine, m):
-        native = NativeLoop(step, m, d, substeps, inner_rows, inner, switch, late, pushes, trunk_force)
+        native = NativeLoop(step, m, d, substeps, inner_rows, inner, switch, late, pushes, trunk_force,
+                            physics.ids.trunk_body)  # fmt: skip
     physics_time = 0.0
     perf_counter, physics_step = time.perf_counter, engine.step  # MuJoCo's engine: mujoco.mj_step itself
 
@@ -186,9 +187,8 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
 
     ts_arrays = timeseries_arrays(log, physics, terrain, cfg, native, scratch=d)  # the loop is done with d
     _, _, control_sensordata, _ = log.arrays()
-    contact_columns = contact_arrays(
-        physics_rate_sensordata(control_sensordata, clog), physics.ids, terrain, cfg.physics.timestep
-    )
+    contact_columns = episode_contact_arrays(control_sensordata, clog, physics.ids, terrain, cfg.physics.timestep,
+                                             native=native is not None)  # fmt: skip
     return EpisodeResult(
         config=cfg,
         status=status,

@@ -79,7 +79,8 @@ class NativeLoop:
     """Control periods k0..k1-1 of one episode in C (see run_episode for what a period does)."""
 
     def __init__(self, step: Any, m: mujoco.MjModel, d: mujoco.MjData, substeps: int, inner_rows: np.ndarray,
-                 inner: int, switch: int, late: int, pushes: np.ndarray | None, trunk_force: np.ndarray) -> None:  # fmt: skip
+                 inner: int, switch: int, late: int, pushes: np.ndarray | None, trunk_force: np.ndarray,
+                 frame_body: int) -> None:  # fmt: skip
         from repro.sim.steppers import _native
 
         functions, why = mujoco_functions()
@@ -93,12 +94,19 @@ class NativeLoop:
             pushes = np.ascontiguousarray(pushes, dtype=np.float64)
             assert pushes.shape == (rows, 3), pushes.shape
         self._native, self._ctx, self._m = _native, step.ctx, m
-        self._keep = (step, m, d, inner_rows, pushes, trunk_force)  # the C side holds their addresses
+        # each row's site positions and the frame of `frame_body`, (rows, 3 nsite + 9), as the period's first
+        # mj_step posed them (captured[k] = 1), where that is the logged state's kinematics (captures())
+        self.kinematics, self.captured = np.empty((rows, 3 * m.nsite + 9)), np.zeros(rows, dtype=np.intc)
+        self._frame_body, self._capturing = frame_body, captures(m)
+        frame_xmat = d.xmat[frame_body]
+        self._keep = (step, m, d, inner_rows, pushes, trunk_force, frame_xmat)  # the C side holds their addresses
         params = {
             **functions, "model": m._address, "data": d._address, "substeps": substeps,
             "inner": inner, "switch_at": switch, "late": int(bool(late)), "nu": m.nu,
             "inner_rows": inner_rows.ctypes.data, "pushes": 0 if pushes is None else pushes.ctypes.data,
             "trunk_force": trunk_force.ctypes.data,
+            "kinematics": self.kinematics.ctypes.data if self._capturing else 0, "captured": self.captured.ctypes.data,
+            "site_xpos": d.site_xpos.ctypes.data, "nsite": m.nsite, "frame_xmat": frame_xmat.ctypes.data,
         }  # fmt: skip
         if set(params) != table.LOOP_NAMES:
             raise AssertionError(f"loop parameters differ from native_table.LOOP_FIELDS: {sorted(set(params) ^ table.LOOP_NAMES)}")
@@ -110,37 +118,90 @@ class NativeLoop:
         k, code, seconds, error = self._native.run(self._ctx, self._loop, k0, k1)
         if code == ERROR:
             raise mujoco.FatalError(error)
+        if code == DIVERGED:  # MuJoCo may have reset the state inside a step: its kinematics are not the log's
+            self._capturing = False
         return k, code, seconds
 
-    def replay(self, log_rows: int, d: mujoco.MjData, site_body: int) -> tuple[np.ndarray, np.ndarray]:
-        """timeseries_arrays' replay: (rows x nsite x 3 site positions, rows x 9 frame of body `site_body`)
-        of each of the log's first rows, through mj_kinematics on `d` (a data of the same model)."""
-        m = self._m
-        sites, frames = np.empty((log_rows, m.nsite, 3)), np.empty((log_rows, 9))
-        xmat = d.xmat[site_body]
+    def replay(self, log_rows: int, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """timeseries_arrays' kinematics: (rows x nsite x 3 site positions, rows x 9 frame of the frame body) of
+        each of the log's first rows: as the loop captured them, and through mj_kinematics on `d` (a data of
+        the same model) for the rows it did not (a fall's last row, the steps the Python step ran; every row
+        after a divergence or where the loop does not capture)."""
+        m, out = self._m, self.kinematics
+        captured = self.captured.ctypes.data if self._capturing else 0
+        xmat = d.xmat[self._frame_body]
         error = self._native.replay(self._ctx, self._loop, log_rows, d._address, d.qpos.ctypes.data,
-                                    d.site_xpos.ctypes.data, m.nsite, xmat.ctypes.data, sites.ctypes.data,
-                                    frames.ctypes.data)  # fmt: skip
+                                    d.site_xpos.ctypes.data, m.nsite, xmat.ctypes.data, out.ctypes.data,
+                                    captured)  # fmt: skip
         if error is not None:
             raise mujoco.FatalError(error)
-        return sites, frames
+        return out[:log_rows, : 3 * m.nsite].reshape(log_rows, m.nsite, 3), out[:log_rows, 3 * m.nsite :]
+
+
+# Integrators whose mj_step poses the model once, at the state it starts from (mj_forward), and then only
+# integrates: after a period's first step, site_xpos and xmat are the logged state's kinematics. RK4 poses
+# it at its intermediate stages; MuJoCo's sleeping bodies skip their kinematics; a model with mocap bodies
+# is replayed on a data of its own (timeseries_arrays).
+_POSED_ONCE = (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+
+
+def captures(m: mujoco.MjModel) -> bool:
+    """Whether the C loop captures each row's kinematics in this model (else every row is replayed)."""
+    return (m.opt.integrator in _POSED_ONCE and m.nmocap == 0
+            and not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)  # fmt: skip
 
 
 def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """`terrain.heights_at(x, y)`, in C where the extension is built (_native.heights: the same arithmetic
     as terrain._triangulated, tests/test_native_kernels.py), for the tables' ground heights and normals."""
-    from repro.model.terrain import TerrainSurface
-    from repro.sim.steppers import _native
-
     x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if (_native is None or terrain.heights is None or x.shape != y.shape
-            or type(terrain).heights_at is not TerrainSurface.heights_at):  # fmt: skip
+    _native, h = _native_grid(terrain)
+    if _native is None or x.shape != y.shape:
         return terrain.heights_at(x, y)
     x, y = np.ascontiguousarray(x), np.ascontiguousarray(y)
-    h = np.ascontiguousarray(terrain.heights, dtype=np.float64)
     out = np.empty(x.shape)
     _native.heights(h.ctypes.data, h.shape[0], h.shape[1], float(terrain.size_x), float(terrain.size_y),
                     float(terrain.plane_height), x.ctypes.data, y.ctypes.data, out.ctypes.data, x.size)  # fmt: skip
+    return out
+
+
+def _native_grid(terrain: Any):
+    """(_native, heights) where C computes this ground's heights as heights_at does, else (None, None)."""
+    from repro.model.terrain import TerrainSurface
+    from repro.sim.steppers import _native
+
+    if _native is None or terrain.heights is None or type(terrain).heights_at is not TerrainSurface.heights_at:
+        return None, None
+    return _native, np.ascontiguousarray(terrain.heights, dtype=np.float64)
+
+
+def contact_table(control_sensordata: np.ndarray, clog: Any, ids: Any, terrain: Any, timestep: float,
+                  slope_step: float) -> np.ndarray | None:  # fmt: skip
+    """contacts.contact_arrays' (columns, rows) array of an episode in C (_native.contact_table: its operations
+    in its order, tests/test_native_kernels.py), read from the control log's sensordata (a strided view of
+    its rows), the contact log's inner rows and tail; None where C does not apply (no extension, a ground
+    whose heights C does not compute)."""
+    _native, h = _native_grid(terrain)
+    if _native is None or clog.tail is None:
+        return None
+    ctl = control_sensordata
+    if ctl.dtype != np.float64 or ctl.ndim != 2 or ctl.strides[1] != 8 or ctl.strides[0] % 8:
+        return None
+    inner = np.ascontiguousarray(clog.buffer, dtype=np.float64)
+    tail = np.ascontiguousarray(clog.tail, dtype=np.float64)
+    nsensor = ctl.shape[1]
+    if inner.shape[1:] != (clog.inner, nsensor) or tail.shape != (nsensor,) or len(ctl) < clog.periods:
+        return None
+    adr = np.ascontiguousarray(np.concatenate([ids.contact_sensors, ids.foot_pos_sensors, ids.foot_linvel_sensors,
+                                               ids.foot_angvel_sensors]), dtype=np.int64)  # fmt: skip
+    from repro.sim.contacts import COLUMNS
+
+    n = clog.periods * (clog.inner + 1)
+    out = np.empty((len(COLUMNS), n))
+    _native.contact_table(ctl.ctypes.data, ctl.strides[0] // 8, len(ctl), inner.ctypes.data, clog.inner,
+                          tail.ctypes.data, clog.periods, nsensor, adr.ctypes.data, h.ctypes.data, h.shape[0],
+                          h.shape[1], float(terrain.size_x), float(terrain.size_y), float(terrain.plane_height),
+                          float(timestep), float(slope_step), out.ctypes.data)  # fmt: skip
     return out
 
 

@@ -146,7 +146,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     d = scratch if scratch is not None and m.nmocap == 0 else mujoco.MjData(m)
     # every site and the trunk's frame per row, picked out after the loop: the loop holds only the copies
     if native is not None:
-        sites, frames = native.replay(n, d, ids.trunk_body)
+        sites, frames = native.replay(n, d)  # the frames of ids.trunk_body (the loop's frame body)
     else:
         sites, frames = np.empty((n, m.nsite, 3)), np.empty((n, 9))
         state, site_xpos, trunk_xmat, kinematics = d.qpos, d.site_xpos, d.xmat[ids.trunk_body], mujoco.mj_kinematics
@@ -158,7 +158,11 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     foot_w = sites[:, ids.foot_sites]
     rot = frames.reshape(n, 3, 3)
     trunk = qpos[:, 0:3]
-    foot_h = np.einsum("nli,nij->nlj", foot_w - trunk[:, None, :], rot) - hip_offsets(cfg.robot)[None]
+    # the feet in trunk axes: einsum("nli,nij->nlj", foot_w - trunk, rot), written out in its order of sums
+    # (bit for bit the same, a quarter of its time)
+    rel = foot_w - trunk[:, None, :]
+    foot_h = ((rel[..., 0, None] * rot[:, None, 0] + rel[..., 1, None] * rot[:, None, 1])
+              + rel[..., 2, None] * rot[:, None, 2]) - hip_offsets(cfg.robot)[None]  # fmt: skip
     rpy = quat_to_rpy_array(qpos[:, 3:7])
     cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
     v = qvel[:, 0:3]

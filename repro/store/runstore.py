@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterator
+from typing import TYPE_CHECKING, Any, Iterator, NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -166,22 +166,65 @@ def file_digest(path: Path) -> tuple[int, str]:
     return size, h.hexdigest()
 
 
-def build_manifest(folder: Path, experiment: str, rid: str) -> dict[str, Any]:
-    """Size and hash of every file in the folder (whatever its name), but the manifest itself."""
+class _Written(NamedTuple):
+    """A file written from memory: the size and sha256 of the bytes, and the file's stat right after."""
+
+    size: int
+    sha256: str
+    mtime_ns: int
+    ino: int
+
+
+Written = dict[str, _Written]  # by file name, in one folder
+
+# The staging folders being written by this process, each with what was written into it from memory
+# (`_put`): the manifest takes those files' hashes from there instead of reading them back (a 20 s run's
+# tables are 3.4 MB). Keyed by folder, so that a writer given only a path (the contacts' write_parquet) is
+# remembered too; any other file (a writer function's own, e.g. the recording) is hashed from disk.
+_staging: dict[Path, Written] = {}
+
+
+def _put(path: Path, data: bytes | pa.Buffer) -> None:
+    """Write a file in one call; in a staging folder, remember its digest (hashed from the buffer: no copy)."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+    written = _staging.get(path.parent)
+    if written is not None:
+        st = os.stat(path)
+        digest = hashlib.sha256(data).hexdigest()
+        written[path.name] = _Written(memoryview(data).nbytes, digest, st.st_mtime_ns, st.st_ino)
+
+
+def _remembered(path: Path, known: _Written | None) -> tuple[int, str] | None:
+    """The remembered (size, sha256) of a file if it is still the file written (its size, mtime and inode
+    as right after the write), else None: hashed from disk."""
+    if known is None:
+        return None
+    st = path.stat()
+    if (st.st_size, st.st_mtime_ns, st.st_ino) != (known.size, known.mtime_ns, known.ino):
+        return None
+    return known.size, known.sha256
+
+
+def build_manifest(folder: Path, experiment: str, rid: str, written: Written | None = None) -> dict[str, Any]:
+    """Size and hash of every file in the folder (whatever its name), but the manifest itself.
+
+    written: the digests of files written from memory into the folder (`_put`), used for a file whose stat
+    is still what it was after its write; every other file is read and hashed."""
     files = {}
     for path in sorted(folder.iterdir()):
         if path.name == MANIFEST_FILE:
             continue
         if not path.is_file() or path.is_symlink():
             raise StoreError(f"{path}: not a regular file (a run folder holds files only)")
-        size, digest = file_digest(path)
+        size, digest = _remembered(path, (written or {}).get(path.name)) or file_digest(path)
         files[path.name] = {"size": size, "sha256": digest}
     return {"version": MANIFEST_VERSION, "experiment": experiment, "run_id": rid, "files": files}
 
 
-def write_manifest(folder: Path, experiment: str, rid: str) -> None:
+def write_manifest(folder: Path, experiment: str, rid: str, written: Written | None = None) -> None:
     """Written last, atomically (a temporary file renamed over it)."""
-    manifest = build_manifest(folder, experiment, rid)
+    manifest = build_manifest(folder, experiment, rid, written)
     try:  # the sweep point, so that `repro verify --repair` can redo a run whose summary.json is damaged
         manifest["axes"] = json.loads((folder / SUMMARY_FILE).read_text()).get("axes")
     except (OSError, ValueError, AttributeError):
@@ -420,8 +463,12 @@ class RunStore:
         tmp = final.parent / f"{TMP_PREFIX}{rid}-{os.getpid()}-{os.urandom(4).hex()}"
         with _owned(tmp):
             tmp.mkdir()
-            yield tmp
-            write_manifest(tmp, experiment, rid)
+            written = _staging[tmp] = {}
+            try:
+                yield tmp
+                write_manifest(tmp, experiment, rid, written)
+            finally:
+                del _staging[tmp]
             _place(tmp, final)
 
     def write_run(
@@ -438,13 +485,13 @@ class RunStore:
         The writers (the recording) run on threads of their own while the parquet file is written: its
         encoding releases the GIL, so what holds the GIL (the table's conversion, the YAML) is done
         first. Any error of a writer is raised here, and the run is then not complete."""
-        config_text = config_yaml(cfg)
+        config_text = config_yaml(cfg).encode()  # ASCII (YAML's and JSON's escapes): the bytes write_text wrote
         # DataFrame.to_parquet(index=False) in two steps (GIL-bound, GIL-free), without dictionary pages:
         # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
         table = None if timeseries is None else _arrow(timeseries)
         with self._staged(experiment, summary["run_id"]) as tmp:
             if len(writers or {}) <= 1:  # one more file (a run's contacts): no thread to start for it
-                (tmp / CONFIG_FILE).write_text(config_text)
+                _put(tmp / CONFIG_FILE, config_text)
                 if table is not None:
                     _write_arrow(table, tmp / TIMESERIES_FILE)
                 for name, write in (writers or {}).items():
@@ -452,13 +499,13 @@ class RunStore:
             else:
                 with ThreadPoolExecutor(max_workers=len(writers)) as pool:
                     pending = [pool.submit(write, tmp / name) for name, write in writers.items()]
-                    (tmp / CONFIG_FILE).write_text(config_text)
+                    _put(tmp / CONFIG_FILE, config_text)
                     if table is not None:
                         _write_arrow(table, tmp / TIMESERIES_FILE)
                     for done in pending:
                         done.result()
-            (tmp / PROVENANCE_FILE).write_text(json.dumps(prov, indent=2))
-            (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+            _put(tmp / PROVENANCE_FILE, json.dumps(prov, indent=2).encode())
+            _put(tmp / SUMMARY_FILE, json.dumps(summary, indent=2).encode())
             # then the manifest (in _staged): its hashes are what mark the run complete
         return self.run_dir(experiment, summary["run_id"])
 
@@ -467,7 +514,7 @@ class RunStore:
         with self._staged(experiment, rid) as tmp:
             for name, data in sorted(files.items()):
                 if name != MANIFEST_FILE:
-                    (tmp / _plain_name(name)).write_bytes(data)
+                    _put(tmp / _plain_name(name), data)
         return self.run_dir(experiment, rid)
 
     def replace_files(self, experiment: str, rid: str, files: dict[str, bytes]) -> None:
@@ -489,7 +536,7 @@ class RunStore:
                 except OSError:
                     shutil.copy2(path, tmp / path.name)
             for name, data in names.items():
-                (tmp / name).write_bytes(data)
+                _put(tmp / name, data)
 
     def clean_temporaries(self, experiment: str) -> int:
         """Remove folders left by interrupted runs whose writer is gone (never live ones, never complete runs)."""
@@ -527,14 +574,25 @@ Columns = dict[str, np.ndarray]
 # No dictionary pages (nearly every float of a run is distinct); LZ4 rather than the default snappy: the same
 # size (2.6 MB for a 20 s timeseries) in 5 ms of CPU instead of 8. pandas.read_parquet reads either. No
 # column statistics (min/max per page, which no reader of a run's tables uses): a fifth of the write.
+# A column without nulls (every column of a run's tables) is declared not-null, REQUIRED in parquet (`_arrow`):
+# no definition levels to encode, 5.75 -> 3.34 ms for a 20 s timeseries, 1.8 -> 1.1 ms for its contacts; read
+# back as the same frame (a NaN is a value, not a null).
 PARQUET_OPTIONS: dict[str, Any] = {"use_dictionary": False, "compression": "lz4", "write_statistics": False}
+
+# The layout of a run's tables, in each parquet file's key-value metadata as b"repro_table_format" (the arrow
+# schema's metadata). 1, files without the key: every column nullable (what pandas and pa.array write).
+# 2: a column without nulls is not-null (REQUIRED), one with a null stays nullable. Same values either way.
+TABLE_FORMAT = 2
+_TABLE_METADATA = {b"repro_table_format": str(TABLE_FORMAT).encode()}
 
 
 def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
     """A run's table as arrow columns, named and typed as the frame's (read back by pandas.read_parquet as the
     same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
     columns = table if isinstance(table, dict) else {name: s.to_numpy() for name, s in table.items()}  # a DataFrame
-    return pa.Table.from_arrays([_column(v) for v in columns.values()], names=list(columns))
+    arrays = [_column(v) for v in columns.values()]
+    fields = [pa.field(name, a.type, nullable=a.null_count > 0) for name, a in zip(columns, arrays)]  # TABLE_FORMAT
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=_TABLE_METADATA))
 
 
 def _column(v: np.ndarray) -> pa.Array:
@@ -553,11 +611,11 @@ def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
 
 def _write_arrow(table: pa.Table, path: Path) -> None:
     """Encoded in memory, then written in one call: the same bytes as pq.write_table to the path, whose file
-    sink writes every page on its own (half of the write's CPU on this host, 2.5 of 4.7 ms for a 5 s run)."""
+    sink writes every page on its own (half of the write's CPU on this host, 2.5 of 4.7 ms for a 5 s run).
+    Its hash is taken from the buffer for the manifest, in a staging folder (`_put`)."""
     buf = pa.BufferOutputStream()
     pq.write_table(table, buf, **PARQUET_OPTIONS)
-    with open(path, "wb") as fh:
-        fh.write(buf.getvalue())
+    _put(path, buf.getvalue())
 
 
 def now() -> datetime:
