@@ -254,3 +254,48 @@ def test_stance_on_contact_ends_a_swing_at_a_late_touchdown():
     assert early.sum() > 0  # some swings ended early, ...
     since_liftoff = (t[:, None] - np.array([0.0, 0.5, 0.5, 0.0])) % 1.0
     assert since_liftoff[early].min() >= 0.25 - 1e-9  # ... never before contact_switch_after (0.5 of 0.5 s)
+
+
+def _touchdown_indices_loop(count, starts, ends):
+    """touchdown_indices' definition, interval by interval (the loop it was before it was vectorised)."""
+    in_air = count == 0
+    out = np.full(len(starts), -1)
+    for i, (a, b) in enumerate(zip(starts, ends)):
+        air = np.flatnonzero(in_air[a:b])
+        if air.size:
+            touch = np.flatnonzero(~in_air[a + air[0] : b])
+            if touch.size:
+                out[i] = a + air[0] + touch[0]
+    return out
+
+
+def _window_peaks_loop(force, rows, n_window):
+    peaks, rises = np.empty(len(rows)), np.empty(len(rows))
+    for i, j in enumerate(rows):
+        f = force[max(j - 1, 0) : j + n_window]
+        peaks[i] = f[1:].max() if j > 0 else f.max()
+        rises[i] = np.diff(f).max() if len(f) > 1 else np.nan
+    return peaks, rises
+
+
+def test_touchdowns_and_impact_windows_equal_their_loop_definitions():
+    """The vectorised touchdown_indices and window_peaks against their definitions written as loops, on
+    random contact counts and forces: intervals with no air, air but no contact after it, empty and cut
+    by the data's end, touchdowns at row 0 and windows reaching the last row, NaN forces, windows of 1."""
+    from repro.metrics.events import touchdown_indices, window_peaks
+
+    rng = np.random.default_rng(4)
+    for trial in range(300):
+        n = int(rng.integers(1, 400))
+        count = (rng.random(n) < rng.uniform(0.05, 0.95)) * rng.integers(1, 4, n)
+        starts = np.sort(rng.integers(0, n + 1, int(rng.integers(0, 30))))
+        ends = np.minimum(starts + rng.integers(0, 80, len(starts)), n + int(rng.integers(0, 2)) * 5)
+        got, want = touchdown_indices(count, starts, ends), _touchdown_indices_loop(count, starts, ends)
+        assert got.dtype == want.dtype and np.array_equal(got, want), trial
+        force = rng.standard_normal(n) * 100
+        force[rng.random(n) < 0.02] = np.nan
+        n_window = int(rng.integers(1, 15))
+        rows = rng.integers(0, n, int(rng.integers(0, 20)))
+        rows = np.concatenate([rows, [0, n - 1, max(n - n_window, 0)]])
+        for a, b in zip(window_peaks(force, rows, n_window), _window_peaks_loop(force, rows, n_window)):
+            assert a.tobytes() == b.tobytes(), (trial, rows, n_window)

@@ -16,16 +16,19 @@ IMPACT_WINDOW_S = 0.03
 
 def touchdown_indices(count: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Per interval [starts[i], ends[i]) of row indices (one gait cycle from a lift-off): the first row
-    of contact after the first row in the air, or -1."""
-    in_air = count == 0
-    out = np.full(len(starts), -1)
-    for i, (a, b) in enumerate(zip(starts, ends)):
-        air = np.flatnonzero(in_air[a:b])
-        if air.size:
-            touch = np.flatnonzero(~in_air[a + air[0] : b])
-            if touch.size:
-                out[i] = a + air[0] + touch[0]
-    return out
+    of contact after the first row in the air, or -1. (Vectorised: tests/test_metrics.py holds the loop
+    over intervals this replaces, and compares the two.)"""
+    in_air = np.asarray(count) == 0
+    n = len(in_air)
+    starts, ends = np.asarray(starts, dtype=np.int64), np.minimum(np.asarray(ends, dtype=np.int64), n)
+    # the first row at or after each row that is in the air / in contact (n: none), n + 1 entries
+    rows = np.arange(n + 1)
+    next_air = np.minimum.accumulate(np.where(np.append(in_air, True), rows, n)[::-1])[::-1]
+    next_touch = np.minimum.accumulate(np.where(np.append(~in_air, True), rows, n)[::-1])[::-1]
+    air = next_air[np.clip(starts, 0, n)]
+    touch = next_touch[np.minimum(air, n)]
+    found = (starts < ends) & (air < ends) & (touch < ends)
+    return np.where(found, touch, -1)
 
 
 def first_contacts(count: np.ndarray) -> np.ndarray:
@@ -37,9 +40,23 @@ def first_contacts(count: np.ndarray) -> np.ndarray:
 def window_peaks(force: np.ndarray, rows: np.ndarray, n_window: int) -> tuple[np.ndarray, np.ndarray]:
     """Peak force and peak rise per step over rows[i] .. rows[i] + n_window - 1, per touchdown row.
 
-    The rise includes the step into contact (the force one row before a touchdown is 0)."""
+    The rise includes the step into contact (the force one row before a touchdown is 0). Windows that
+    end inside the data are gathered at once (a maximum is exact: the same values as window by window);
+    one cut short by the data's end is taken on its own."""
+    force, rows = np.asarray(force), np.asarray(rows, dtype=np.int64)
     peaks, rises = np.empty(len(rows)), np.empty(len(rows))
-    for i, j in enumerate(rows):
+    whole = (rows >= 0) & (rows + n_window <= len(force)) & (n_window >= 1)
+    if whole.any():
+        j = rows[whole]
+        window = force[j[:, None] + np.arange(n_window)]  # rows j .. j + n_window - 1
+        before = force[np.maximum(j - 1, 0)]
+        steps = np.diff(window, axis=1)
+        peaks[whole] = window.max(axis=1)
+        into = np.where(j > 0, window[:, 0] - before, -np.inf)  # the step into contact, where there is a row before
+        rise = np.maximum(into, steps.max(axis=1)) if n_window > 1 else into
+        rises[whole] = np.where((j == 0) & (n_window == 1), np.nan, rise)
+    for i in np.flatnonzero(~whole):
+        j = int(rows[i])
         f = force[max(j - 1, 0) : j + n_window]
         peaks[i] = f[1:].max() if j > 0 else f.max()
         rises[i] = np.diff(f).max() if len(f) > 1 else np.nan
