@@ -32,9 +32,10 @@ def _assert_same(a, b) -> None:
     """The Python step in the Python loop against the C step in the C loop (repro.sim.native_loop)."""
     assert (a.backend, b.backend) == ("python", "native")
     assert (a.status, a.reason, a.fall_time_s) == (b.status, b.reason, b.fall_time_s)
-    assert a.timeseries.shape == b.timeseries.shape
-    assert a.timeseries.equals(b.timeseries)  # exact: equal floats, NaN where NaN
-    assert a.contacts.shape == b.contacts.shape and a.contacts.equals(b.contacts)  # every physics step
+    for name, x, y in (("timeseries", a.timeseries_arrays, b.timeseries_arrays), ("contacts", a.contacts_arrays, b.contacts_arrays)):
+        assert list(x) == list(y), name  # every physics step in contacts
+        for col in x:  # bit for bit: the sign of a zero and a NaN's payload too (DataFrame.equals ignores both)
+            assert x[col].dtype == y[col].dtype and x[col].tobytes() == y[col].tobytes(), (name, col)
     assert b.physics_time_s > 0 and b.loop_time_s >= b.physics_time_s
 
 
@@ -67,6 +68,15 @@ def test_a_fall_is_the_same_step_and_reason():
 def test_divergence_is_detected_at_the_same_step():
     a, b = _both({"robot": {"torque_limit": 1e12}, "controller": {"swing_pd": {"kp": 1e10, "kd": 1e8}}})
     assert a.status == "diverged"
+    _assert_same(a, b)
+
+
+def test_a_divergence_that_resets_the_state_inside_a_step():
+    """A push so large that the accelerations blow up in the period's first step: MuJoCo resets the state
+    there (mjWARN_BADQACC), so that step's kinematics are not the logged state's; the C loop then replays
+    every row, and the columns are the Python loop's."""
+    a, b = _both({"conditions": {"pushes": [{"time_s": 0.2, "duration_s": 0.01, "impulse_x_ns": 1e10, "impulse_y_ns": 0.0}]}})
+    assert a.status == "diverged" and "BADQACC" in a.reason, a.reason
     _assert_same(a, b)
 
 

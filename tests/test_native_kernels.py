@@ -192,18 +192,84 @@ class _Feet:
         self.foot_pos_sensors, self.foot_linvel_sensors, self.foot_angvel_sensors = (rng.choice(free, 4) for _ in range(3))
 
 
+def _special(rng, shape) -> np.ndarray:
+    """Random doubles with zeros of both signs, infinities, NaN and subnormals mixed in."""
+    x = rng.standard_normal(shape) * 10.0 ** rng.integers(-5, 5, shape)
+    pick = rng.random(shape)
+    for value, p in ((0.0, 0.15), (-0.0, 0.15), (np.inf, 0.02), (-np.inf, 0.02), (np.nan, 0.02), (5e-324, 0.02), (-1e-310, 0.02)):
+        x[(pick >= 0) & (pick < p)] = value
+        pick = pick - p
+    return x
+
+
+def test_written_out_sums_are_numpys():
+    """contacts._dot3, _norm3, _cross and timeseries.in_trunk_axes against np.einsum, np.linalg.norm and
+    np.cross, bit for bit, on data full of signed zeros, infinities, NaN and subnormals (the tables' values
+    before they were written out; the C table does the written-out operations)."""
+    from repro.sim.contacts import _cross, _dot3, _norm3
+    from repro.sim.timeseries import in_trunk_axes
+
+    rng = np.random.default_rng(7)
+    a, b = _special(rng, (200_000, 3)), _special(rng, (200_000, 3))
+    with np.errstate(all="ignore"):
+        assert _dot3(a, b).tobytes() == np.einsum("ni,ni->n", a, b).tobytes()
+        assert _norm3(a).tobytes() == np.linalg.norm(a, axis=-1).tobytes()
+        assert _cross(a, b).tobytes() == np.cross(a, b).tobytes()
+        rel, rot = _special(rng, (50_000, 4, 3)), _special(rng, (50_000, 3, 3))
+        assert in_trunk_axes(rel, rot).tobytes() == np.einsum("nli,nij->nlj", rel, rot).tobytes()
+
+
+def _contact_arrays_before(sensordata, ids, terrain, timestep):
+    """contacts.contact_arrays as it was before its sums were written out (np.einsum, np.linalg.norm, np.cross):
+    what the stores made before 18 Dec hold."""
+    from repro.sim.contacts import COLUMNS, SLOPE_STEP_M, contact_cols
+    from repro.sim.native_loop import heights_at
+
+    count = sensordata[:, ids.contact_sensors]
+    touching = count > 0
+    rows, legs = np.nonzero(touching)
+
+    def at(adr, first=0):
+        return sensordata[rows[:, None], (np.asarray(adr)[legs] + first)[:, None] + np.arange(3)]
+
+    force, point = -at(ids.contact_sensors, 1), at(ids.contact_sensors, 4)
+    x, y, e = point[:, 0], point[:, 1], SLOPE_STEP_M
+    gx = (heights_at(terrain, x + e, y) - heights_at(terrain, x - e, y)) / (2 * e)
+    gy = (heights_at(terrain, x, y + e) - heights_at(terrain, x, y - e)) / (2 * e)
+    normal = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+    normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+    fn_t = np.einsum("ni,ni->n", force, normal)
+    ft_t = np.linalg.norm(force - fn_t[:, None] * normal, axis=-1)
+    v_point = at(ids.foot_linvel_sensors) + np.cross(at(ids.foot_angvel_sensors), point - at(ids.foot_pos_sensors))
+    v_normal = np.einsum("ni,ni->n", v_point, normal)
+    fn, ft, slip = np.zeros(count.shape), np.zeros(count.shape), np.full(count.shape, np.nan)
+    fn[touching], ft[touching] = fn_t, ft_t
+    slip[touching] = np.linalg.norm(v_point - v_normal[:, None] * normal, axis=-1)
+    vz = sensordata[:, np.asarray(ids.foot_linvel_sensors) + 2]
+    data = np.vstack([np.arange(len(sensordata))[None] * timestep, count.T, fn.T, ft.T, vz.T, slip.T])
+    arrays = dict(zip(COLUMNS, data))
+    for col in contact_cols("n"):
+        arrays[col] = arrays[col].astype(np.int8)
+    return arrays
+
+
 def test_contact_table(c, rng):
     """_native.contact_table (through contacts.episode_contact_arrays) against contacts.contact_arrays on
     physics_rate_sensordata, bit for bit: feet in and out of contact, contact points on the patch, on its
     edges and grid lines and beyond it, one or more physics steps per period, a log whose last period did
-    not run its physics (a fall), the control rows a strided view of the log as in an episode."""
+    not run its physics (a fall), the control rows a strided view of the log as in an episode, feet in contact
+    with no force (point and force 0) on a ground sloping at the origin; and the numpy table against its
+    formulation before its sums were written out (np.einsum, np.linalg.norm, np.cross)."""
     from repro.sim.contacts import ContactLog, contact_arrays, episode_contact_arrays, physics_rate_sensordata
     from repro.sim.native_loop import contact_table
 
     for trial in range(10):
         nrow, ncol = (int(v) for v in rng.integers(2, 30, 2))
         size_x, size_y = (float(v) for v in rng.uniform(1.0, 12.0, 2))
-        surface = TerrainSurface("uneven", rng.uniform(-0.1, 0.3, size=(nrow, ncol)), size_x, size_y, 0.02, 0.0)
+        heights = rng.uniform(-0.1, 0.3, size=(nrow, ncol))
+        if trial % 2:  # a ground falling in +x and +y everywhere: sloped at the origin, where zero-force points are
+            heights = 0.3 - 0.01 * (np.arange(ncol)[None] + np.arange(nrow)[:, None]) + 0.001 * heights
+        surface = TerrainSurface("uneven", heights, size_x, size_y, 0.02, 0.0)
         nsensor, substeps, n_ctl = 40, int(rng.integers(1, 5)), int(rng.integers(2, 300))
         feet = _Feet(rng, nsensor)
         log = rng.standard_normal((n_ctl, 7 + nsensor + 5))  # the control rows' sensordata: columns 7.. of it
@@ -220,8 +286,13 @@ def test_contact_table(c, rng):
                                             rng.integers(0, ncol, len(rows)) * size_x / (ncol - 1) - 0.5 * size_x],
                                            rng.uniform(0.51, 2.0, len(rows)) * size_x)  # fmt: skip
                 rows[:, a + 5] = rng.uniform(-0.6, 0.6, len(rows)) * size_y
+            zero = rng.random(len(rows)) < 0.1  # in contact with no force: MuJoCo's force and point are 0
+            rows[zero[:, None] & np.isin(np.arange(nsensor), [a + k for a in feet.contact_sensors for k in range(1, 7)])[None]] = 0.0
         ctl = log[:, 7 : 7 + nsensor]
         want = contact_arrays(physics_rate_sensordata(ctl, clog), feet, surface, 0.0025)
+        before = _contact_arrays_before(physics_rate_sensordata(ctl, clog), feet, surface, 0.0025)
+        for name in want:
+            assert want[name].tobytes() == before[name].tobytes(), (trial, name)
         got = episode_contact_arrays(ctl, clog, feet, surface, 0.0025, native=True)
         assert contact_table(ctl, clog, feet, surface, 0.0025, 1e-3) is not None
         assert list(got) == list(want)

@@ -525,7 +525,9 @@ static PyObject *loop_create(PyObject *self, PyObject *params) {
         bad = 1;
     }
     if (!bad && (s->p.mj_step == NULL || s->p.mj_kinematics == NULL || s->p.user_error == NULL ||
-                 s->p.model == NULL || s->p.data == NULL)) {
+                 s->p.model == NULL || s->p.data == NULL ||
+                 (s->p.kinematics != NULL && (s->p.captured == NULL || s->p.site_xpos == NULL ||
+                                              s->p.frame_xmat == NULL || s->p.nsite < 0)))) {
         PyErr_SetString(PyExc_ValueError, "native loop: a MuJoCo function, the model or the data is missing");
         bad = 1;
     }
@@ -645,9 +647,10 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
 }
 
 /* contacts.parquet's arithmetic, as contacts.contact_arrays computes it in numpy (its reference), in its
- * order of operations: the sums of three products in the order numpy's einsum and norm sum them
- * (contacts._dot3, _norm3), np.cross written out, the normal by central differences of grid_height. */
-static inline double dot3(const double a[3], const double b[3]) { return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]; }
+ * order of operations: the sums of three products as numpy's einsum and norm sum them (contacts._dot3,
+ * _norm3: einsum's leading 0.0 + turns a -0.0 into +0.0, which the compiler keeps without
+ * -fno-signed-zeros), np.cross written out, the normal by central differences of grid_height. */
+static inline double dot3(const double a[3], const double b[3]) { return 0.0 + ((a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]); }
 static inline double norm3(const double a[3]) { return sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2]); }
 
 /* contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, heights, nrow, ncol,

@@ -16,11 +16,15 @@ IMPACT_WINDOW_S = 0.03
 
 def touchdown_indices(count: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Per interval [starts[i], ends[i]) of row indices (one gait cycle from a lift-off): the first row
-    of contact after the first row in the air, or -1. (Vectorised: tests/test_metrics.py holds the loop
-    over intervals this replaces, and compares the two.)"""
+    of contact after the first row in the air, or -1. Rows are indices from 0 (as searchsorted gives them);
+    an end past the data is the data's end. (Vectorised: tests/test_metrics.py holds the loop over intervals
+    this replaces, and compares the two.)"""
     in_air = np.asarray(count) == 0
     n = len(in_air)
-    starts, ends = np.asarray(starts, dtype=np.int64), np.minimum(np.asarray(ends, dtype=np.int64), n)
+    starts, ends = np.asarray(starts, dtype=np.int64), np.asarray(ends, dtype=np.int64)
+    if (starts < 0).any() or (ends < 0).any():
+        raise ValueError("touchdown_indices: interval bounds are row indices from 0")
+    ends = np.minimum(ends, n)
     # the first row at or after each row that is in the air / in contact (n: none), n + 1 entries
     rows = np.arange(n + 1)
     next_air = np.minimum.accumulate(np.where(np.append(in_air, True), rows, n)[::-1])[::-1]
@@ -41,8 +45,9 @@ def window_peaks(force: np.ndarray, rows: np.ndarray, n_window: int) -> tuple[np
     """Peak force and peak rise per step over rows[i] .. rows[i] + n_window - 1, per touchdown row.
 
     The rise includes the step into contact (the force one row before a touchdown is 0). Windows that
-    end inside the data are gathered at once (a maximum is exact: the same values as window by window);
-    one cut short by the data's end is taken on its own."""
+    end inside the data are gathered at once (a maximum is exact: the same values as window by window, but
+    for the sign of a zero rise when a rise of -0.0 ties one of +0.0, which needs a -0.0 force: contacts.parquet
+    holds none); one cut short by the data's end, or starting before row 0, is taken on its own."""
     force, rows = np.asarray(force), np.asarray(rows, dtype=np.int64)
     peaks, rises = np.empty(len(rows)), np.empty(len(rows))
     whole = (rows >= 0) & (rows + n_window <= len(force)) & (n_window >= 1)

@@ -71,12 +71,15 @@ def surface_normals(terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return n / _norm3(n)[:, None] if n.ndim == 2 else n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-# Sums of three products, written out in the order numpy summed them when the golden values were made
-# (tests/test_speed_identity.py): einsum("ni,ni->n") as (0 + 2) + 1 (its two-lane sum), np.linalg.norm along
-# the last axis as (0 + 1) + 2. Written out, they no longer depend on numpy's SIMD width, and the C table
-# (_native.contact_table: dot3, norm3) does the same operations.
+# Sums of three products, written out as numpy summed them when the golden values were made
+# (tests/test_speed_identity.py), on x86 (numpy's SSE baseline, no fused multiply-add): einsum("ni,ni->n") as
+# 0 + ((0 + 2) + 1) (two lanes started at zero, summed, added into a zeroed output: the leading 0 + turns a
+# -0.0 sum into +0.0, as for a foot in contact with no force), np.linalg.norm along the last axis as
+# (0 + 1) + 2. Written out, they no longer depend on numpy's SIMD width, and the C table
+# (_native.contact_table: dot3, norm3) does the same operations (tests/test_native_kernels.py compares all
+# three with einsum, norm and cross on zeros of both signs, infinities, NaN and subnormals).
 def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]
+    return 0.0 + ((a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1])
 
 
 def _norm3(a: np.ndarray) -> np.ndarray:

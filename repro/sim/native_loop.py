@@ -190,10 +190,13 @@ def contact_table(control_sensordata: np.ndarray, clog: Any, ids: Any, terrain: 
     inner = np.ascontiguousarray(clog.buffer, dtype=np.float64)
     tail = np.ascontiguousarray(clog.tail, dtype=np.float64)
     nsensor = ctl.shape[1]
-    if inner.shape[1:] != (clog.inner, nsensor) or tail.shape != (nsensor,) or len(ctl) < clog.periods:
+    if (inner.shape[1:] != (clog.inner, nsensor) or inner.shape[0] < clog.periods or tail.shape != (nsensor,)
+            or len(ctl) < clog.periods):  # fmt: skip
         return None
     adr = np.ascontiguousarray(np.concatenate([ids.contact_sensors, ids.foot_pos_sensors, ids.foot_linvel_sensors,
                                                ids.foot_angvel_sensors]), dtype=np.int64)  # fmt: skip
+    if adr.shape != (16,):
+        return None
     from repro.sim.contacts import COLUMNS
 
     n = clog.periods * (clog.inner + 1)

@@ -123,15 +123,27 @@ class FrameOf:
         obj.__dict__[self.slot] = None if isinstance(value, FrameOf) else value  # the default: none given
 
 
+def in_trunk_axes(rel: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """(n, legs, 3) world vectors in the trunk's axes (rot: (n, 3, 3) body-to-world): einsum("nli,nij->nlj",
+    rel, rot) written out as it sums, p2 + (p1 + (p0 + 0)) into a zeroed output (the + 0 turns a -0.0
+    product into +0.0; each product first, which picks the NaN where two meet), in place: bit for bit the
+    same (tests/test_native_kernels.py), a fifth of its time."""
+    out, term = rel[..., 0, None] * rot[:, None, 0], np.empty(rel.shape)
+    out += 0.0
+    np.add(np.multiply(rel[..., 1, None], rot[:, None, 1], out=term), out, out=out)
+    np.add(np.multiply(rel[..., 2, None], rot[:, None, 2], out=term), out, out=out)
+    return out
+
+
 def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=None) -> dict[str, np.ndarray]:
     """Derive every column of the layout above from the raw log (vectorised, after the episode): one
     contiguous array per column, in COLUMNS order (what the parquet writer takes without conversion).
 
-    Foot site positions are MuJoCo's own: each recorded state is replayed through mj_kinematics (in C
-    by the episode's `native` loop where it ran: repro.sim.native_loop, the same calls on the same data),
-    on `scratch` (an MjData of the model the caller is done with: the episode's own) or a new MjData: a
-    state's kinematics depend on its qpos, the model and mocap bodies' poses (a model with mocap bodies
-    gets a new MjData).
+    Foot site positions are MuJoCo's own: each recorded state's kinematics, as the episode's `native` C loop
+    kept them after its period's first mj_step where it ran (repro.sim.native_loop.NativeLoop.replay), else
+    replayed through mj_kinematics (in C for the C loop's rows it did not pose), on `scratch` (an MjData of
+    the model the caller is done with: the episode's own) or a new MjData: a state's kinematics depend on
+    its qpos, the model and mocap bodies' poses (a model with mocap bodies gets a new MjData).
     """
     import mujoco
 
@@ -158,12 +170,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     foot_w = sites[:, ids.foot_sites]
     rot = frames.reshape(n, 3, 3)
     trunk = qpos[:, 0:3]
-    # the feet in trunk axes: einsum("nli,nij->nlj", foot_w - trunk, rot), written out in its order of sums,
-    # ((0 + 1) + 2), in place (bit for bit the same, a fifth of its time)
-    rel = foot_w - trunk[:, None, :]
-    foot_h, term = rel[..., 0, None] * rot[:, None, 0], np.empty(rel.shape)
-    foot_h += np.multiply(rel[..., 1, None], rot[:, None, 1], out=term)
-    foot_h += np.multiply(rel[..., 2, None], rot[:, None, 2], out=term)
+    foot_h = in_trunk_axes(foot_w - trunk[:, None, :], rot)
     foot_h -= hip_offsets(cfg.robot)[None]
     rpy = quat_to_rpy_array(qpos[:, 3:7])
     cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
