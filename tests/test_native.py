@@ -137,39 +137,35 @@ def test_a_mujoco_error_in_the_c_loop_raises_as_the_bindings_do(monkeypatch):
     assert handler.value == before
 
 
-@pytest.mark.parametrize("integrator", ["implicitfast", "Euler", "implicit", "RK4"])
-def test_kinematics_captured_in_the_loop_are_the_replayed_ones(integrator, monkeypatch):
-    """The C loop keeps each row's site positions and trunk frame from its period's first mj_step (whose
-    mj_forward poses the logged state) instead of replaying the row: the same columns as the Python loop's
-    replay of every row, for each integrator; RK4 (posed at its stages) replays every row, and so does an
-    episode after a divergence; a fall's last row (no physics step) is replayed."""
+@pytest.fixture()
+def loops(monkeypatch):
+    """The C loops the episodes run, kept in order (to read what each one captured)."""
     from repro.sim import episode, native_loop
 
-    loops = []
+    made = []
 
     class Recorded(native_loop.NativeLoop):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
-            loops.append(self)
+            made.append(self)
 
     monkeypatch.setattr(episode, "NativeLoop", Recorded)
+    return made
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "Euler", "implicit", "RK4"])
+def test_kinematics_captured_in_the_loop_are_the_replayed_ones(integrator, loops):
+    """The C loop keeps each row's site positions and trunk frame from its period's first mj_step (whose
+    mj_forward poses the logged state) instead of replaying the row: the same columns as the Python loop's
+    replay of every row, for each integrator; RK4 (posed at its stages) replays every row (and so does an
+    episode after a divergence, and a fall's last row, which ran no physics step: the next test)."""
     a, b = _both({"physics": {"integrator": integrator}, "seed": 5})
     _assert_same(a, b)
     captured = int(loops[-1].captured.sum())
     assert captured == (0 if integrator == "RK4" else len(b.timeseries))
 
 
-def test_a_fall_and_a_divergence_replay_what_the_loop_did_not_capture(monkeypatch):
-    from repro.sim import episode, native_loop
-
-    loops = []
-
-    class Recorded(native_loop.NativeLoop):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            loops.append(self)
-
-    monkeypatch.setattr(episode, "NativeLoop", Recorded)
+def test_a_fall_and_a_divergence_replay_what_the_loop_did_not_capture(loops):
     fell = _both({"duration": 8.0, "robot": {"foot": {"shape": "sphere", "radius": 0.03}}})
     _assert_same(*fell)
     assert fell[1].status == "fell" and int(loops[-1].captured.sum()) == len(fell[1].timeseries) - 1
