@@ -155,3 +155,31 @@ def test_an_episode_on_a_model_from_disk_equals_one_without_the_cache(monkeypatc
     assert (fresh.status, fresh.reason) == (from_disk.status, from_disk.reason)
     for a, b in ((fresh.timeseries, from_disk.timeseries), (fresh.contacts, from_disk.contacts)):
         np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+
+
+def _tables(result) -> dict[str, bytes]:
+    return {f"{name}/{col}": v.tobytes() for name, arrays in (("ts", result.timeseries_arrays), ("ct", result.contacts_arrays))
+            for col, v in arrays.items()}  # fmt: skip
+
+
+def test_an_episode_on_a_spare_data_equals_one_on_a_new_data():
+    """An episode's MjData is reset and reused by the next episode of its structure (models.take_data): the
+    same tables to the bit as on a new MjData, after episodes that left it fallen, diverged (NaN state and
+    warnings) and pushed, with other drawn conditions; two episodes at once get two data."""
+    randomized = {"terrain": "uneven", "seed": 4, "duration": 2.0, "randomize": "nominal"}
+    models.clear_cache()
+    fresh = _tables(run_episode(RunConfig.model_validate(randomized)))
+    for dirty in ({"terrain": "uneven", "seed": 9, "duration": 1.0, "stats_start": 0.5, "robot": {"torque_limit": 1e12},
+                   "controller": {"swing_pd": {"kp": 1e10, "kd": 1e8}}},
+                  {"terrain": "uneven", "seed": 1, "duration": 1.0, "stats_start": 0.5, "conditions": {"init_tilt_deg": [170.0, 0.0, 0.0]}},
+                  {"terrain": "uneven", "seed": 2, "duration": 1.0, "stats_start": 0.5,
+                   "conditions": {"pushes": [{"time_s": 0.2, "duration_s": 0.1, "impulse_x_ns": 40.0, "impulse_y_ns": 9.0}]}}):  # fmt: skip
+        status = run_episode(RunConfig.model_validate(dirty)).status
+        assert status in ("diverged", "fell", "ok")
+        cfg = RunConfig.model_validate(randomized)
+        key = models.structure_key(cfg)
+        assert models._spare.get(key), "the episode gave its data back"
+        assert _tables(run_episode(cfg)) == fresh
+    model, _ = models.scene_model(cfg)
+    a, b = models.take_data(key, model), models.take_data(key, model)
+    assert a is not b

@@ -26,7 +26,7 @@ from repro.control.controllers import make_controller
 from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
-from repro.sim.models import scene_model
+from repro.sim.models import give_back, scene_model, structure_key, take_data
 from repro.sim.contacts import ContactLog, episode_contact_arrays
 from repro.sim.engines import make_engine
 from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop
@@ -70,9 +70,12 @@ def make_physics(cfg: RunConfig) -> tuple["QuadrupedPhysics", TerrainSurface]:
 
 
 def episode_physics(cfg: RunConfig) -> tuple[EpisodePhysics, TerrainSurface]:
-    """As make_physics, on the loop's light physics (no dm_control wrappers)."""
+    """As make_physics, on the loop's light physics (no dm_control wrappers), with a data of the structure
+    that an earlier episode gave back, reset (repro.sim.models.take_data): run_episode gives it back."""
+    key = structure_key(cfg)
     model, terrain = scene_model(cfg)
-    physics = EpisodePhysics(model)
+    physics = EpisodePhysics(model, take_data(key, model))
+    physics.structure = key
     apply_to_model(model, physics.data.ptr, cfg.conditions)
     return physics, terrain
 
@@ -189,6 +192,7 @@ def run_episode(cfg: RunConfig, on_step: Callable[[float], None] | None = None, 
     _, _, control_sensordata, _ = log.arrays()
     contact_columns = episode_contact_arrays(control_sensordata, clog, physics.ids, terrain, cfg.physics.timestep,
                                              native=native is not None)  # fmt: skip
+    give_back(physics.structure, d)  # every table is built: the next episode of this structure may reset it
     return EpisodeResult(
         config=cfg,
         status=status,

@@ -109,8 +109,36 @@ def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
 
 
 def clear_cache() -> None:
-    """Forget the compiled structures of this process (the disk cache stays)."""
+    """Forget the compiled structures of this process (the disk cache stays), and their spare data."""
     _cache.clear()
+    _spare.clear()
+
+
+# The MjData of finished episodes, per structure, for the next episode of that structure: a new one costs
+# ~0.7 ms (its 14 MB arena, the bindings' views of every array), mj_resetData makes a used one what a new one
+# is (MuJoCo's own reset: every array of the state set as mj_makeData sets it; the arena is scratch that
+# MuJoCo writes before it reads). An episode takes one (`take_data`) and gives it back when done with it
+# (`give_back`): one episode at a time uses a data, whatever the threads; an episode that raised keeps its.
+_spare: OrderedDict[str, list[mujoco.MjData]] = OrderedDict()
+
+
+def take_data(key: str, model: mujoco.MjModel) -> mujoco.MjData:
+    """A data for `model` (of structure `key`, structure_key): a spare one reset for it, else a new one."""
+    spare = _spare.get(key)
+    if spare:
+        data = spare.pop()
+        mujoco.mj_resetData(model, data)
+        return data
+    return mujoco.MjData(model)
+
+
+def give_back(key: str, data: mujoco.MjData) -> None:
+    spare = _spare.setdefault(key, [])
+    _spare.move_to_end(key)
+    if len(spare) < 2:
+        spare.append(data)
+    if len(_spare) > CACHE_SIZE:
+        _spare.popitem(last=False)
 
 
 def _remember(key: str, entry: _Compiled) -> _Compiled:

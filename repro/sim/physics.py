@@ -89,8 +89,9 @@ class EpisodePhysics(_Named):
     """The quadruped on a raw MjModel and a fresh MjData: what the episode loop needs, without building
     dm_control's named indexers (~4 ms a run). Same interface as QuadrupedPhysics for the loop."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.model, self.data = _Handle(model), _Handle(mujoco.MjData(model))
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+        """`data`: a data of the model's structure in its reset state (repro.sim.models.take_data), else a new one."""
+        self.model, self.data = _Handle(model), _Handle(mujoco.MjData(model) if data is None else data)
 
 
 class _Ids:
