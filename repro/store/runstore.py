@@ -591,8 +591,16 @@ def _arrow(table: pd.DataFrame | Columns) -> pa.Table:
     same frame with a default index), without pandas' conversion layer: a third of its cost for a timeseries."""
     columns = table if isinstance(table, dict) else {name: s.to_numpy() for name, s in table.items()}  # a DataFrame
     arrays = [_column(v) for v in columns.values()]
-    fields = [pa.field(name, a.type, nullable=a.null_count > 0) for name, a in zip(columns, arrays)]  # TABLE_FORMAT
-    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=_TABLE_METADATA))
+    layout = (tuple(columns), tuple(a.type for a in arrays), tuple(a.null_count > 0 for a in arrays))
+    return pa.Table.from_arrays(arrays, schema=_schema(*layout))
+
+
+@lru_cache(maxsize=64)
+def _schema(names: tuple[str, ...], types: tuple[pa.DataType, ...], nullable: tuple[bool, ...]) -> pa.Schema:
+    """The table's schema (TABLE_FORMAT): a field not-null where its array has no null. Kept per layout: a
+    sweep writes the same two layouts for every run."""
+    fields = [pa.field(name, t, nullable=n) for name, t, n in zip(names, types, nullable)]
+    return pa.schema(fields, metadata=_TABLE_METADATA)
 
 
 def _column(v: np.ndarray) -> pa.Array:
@@ -600,8 +608,13 @@ def _column(v: np.ndarray) -> pa.Array:
     validity bitmap, NaN a value), without pa.array's check of whether v is a pandas object, which imports
     pandas (0.25 s a worker otherwise never spends)."""
     if v.ndim == 1 and v.dtype.kind in "fiu" and v.flags.c_contiguous and v.dtype.isnative:
-        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v), [None, pa.py_buffer(v)])
+        return pa.Array.from_buffers(_arrow_type(v.dtype), len(v), [None, pa.py_buffer(v)])
     return pa.array(v)
+
+
+@lru_cache(maxsize=32)
+def _arrow_type(dtype: np.dtype) -> pa.DataType:
+    return pa.from_numpy_dtype(dtype)
 
 
 def write_parquet(table: pd.DataFrame | Columns, path: Path) -> None:
