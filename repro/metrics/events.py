@@ -29,8 +29,8 @@ def touchdown_indices(count: np.ndarray, starts: np.ndarray, ends: np.ndarray) -
     rows = np.arange(n + 1)
     next_air = np.minimum.accumulate(np.where(np.append(in_air, True), rows, n)[::-1])[::-1]
     next_touch = np.minimum.accumulate(np.where(np.append(~in_air, True), rows, n)[::-1])[::-1]
-    air = next_air[np.clip(starts, 0, n)]
-    touch = next_touch[np.minimum(air, n)]
+    air = next_air[np.minimum(starts, n)]  # <= n: next_touch has its entry
+    touch = next_touch[air]
     found = (starts < ends) & (air < ends) & (touch < ends)
     return np.where(found, touch, -1)
 

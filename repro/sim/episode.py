@@ -73,9 +73,8 @@ def episode_physics(cfg: RunConfig) -> tuple[EpisodePhysics, TerrainSurface]:
     """As make_physics, on the loop's light physics (no dm_control wrappers), with a data of the structure
     that an earlier episode gave back, reset (repro.sim.models.take_data): run_episode gives it back."""
     key = structure_key(cfg)
-    model, terrain = scene_model(cfg)
-    physics = EpisodePhysics(model, take_data(key, model))
-    physics.structure = key
+    model, terrain = scene_model(cfg, key)
+    physics = EpisodePhysics(model, take_data(key, model), key)
     apply_to_model(model, physics.data.ptr, cfg.conditions)
     return physics, terrain
 

@@ -83,9 +83,10 @@ def compile_scene(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
     return model, scene.terrain
 
 
-def scene_model(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
-    """The run's compiled model (a private copy, free to change) and its ground."""
-    key = structure_key(cfg)
+def scene_model(cfg: RunConfig, key: str | None = None) -> tuple[mujoco.MjModel, TerrainSurface]:
+    """The run's compiled model (a private copy, free to change) and its ground. `key`: the config's
+    structure_key, where the caller has it already."""
+    key = structure_key(cfg) if key is None else key
     entry = _cache.get(key)
     if entry is None:
         path = disk_path(key, cfg)

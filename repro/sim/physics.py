@@ -89,9 +89,11 @@ class EpisodePhysics(_Named):
     """The quadruped on a raw MjModel and a fresh MjData: what the episode loop needs, without building
     dm_control's named indexers (~4 ms a run). Same interface as QuadrupedPhysics for the loop."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
-        """`data`: a data of the model's structure in its reset state (repro.sim.models.take_data), else a new one."""
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None, structure: str | None = None) -> None:
+        """`data`: a data of the model's structure in its reset state (repro.sim.models.take_data), else a new
+        one; `structure`: that structure's key (repro.sim.models.structure_key), to give the data back under."""
         self.model, self.data = _Handle(model), _Handle(mujoco.MjData(model) if data is None else data)
+        self.structure = structure
 
 
 class _Ids:
