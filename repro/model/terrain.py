@@ -49,6 +49,7 @@ if TYPE_CHECKING:  # the builders below take dm_control's MJCF; the surface code
     from dm_control import mjcf
 
 from repro.config.schema import FlatTerrain, PlaneTerrain, TerrainBase, UnevenTerrain
+from repro.model import libm
 from repro.registry import terrains
 
 # Width of the smooth ramp between the flat start pad and the raw noise [m].
@@ -128,7 +129,7 @@ def _axis_terms(v: np.ndarray, per: int) -> AxisTerms:
         g = iv + o
         dist = np.abs(v - g)
         r.append(v - g)
-        poly.append(1 - 6 * dist**5 + 15 * dist**4 - 10 * dist**3)  # 1 - quintic fade: the PROTO's "surflet"
+        poly.append(1 - 6 * libm.power(dist, 5) + 15 * libm.power(dist, 4) - 10 * libm.power(dist, 3))  # 1 - quintic fade: the PROTO's "surflet" (libm: the same bits with and without AVX-512)
         hashed.append(g.astype(np.int64) % per)
     return np.stack(r), np.stack(poly), np.stack(hashed)
 
@@ -163,7 +164,7 @@ def _fbm(x: np.ndarray, y: np.ndarray, per: int, octs: int, dirs: np.ndarray, pe
 
 
 def _gaussian2d(x: np.ndarray, y: np.ndarray, amp: float, cx: float, cy: float, sx: float, sy: float) -> np.ndarray:
-    return amp * np.exp(-(((x - cx) ** 2 / (2.0 * sx**2)) + ((y - cy) ** 2 / (2.0 * sy**2))))
+    return amp * libm.exp(-(((x - cx) ** 2 / (2.0 * sx**2)) + ((y - cy) ** 2 / (2.0 * sy**2))))
 
 
 def _proto_height_sequence(

@@ -13,6 +13,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from repro.model import libm
 from repro.model.legs import JOINT_NAMES, LEG_NAMES, ROBOT_PREFIX
 
 
@@ -30,9 +31,9 @@ def quat_to_rpy_array(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q.T
     return np.stack(
         [
-            np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-            np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0)),
-            np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+            libm.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),  # the C library's, as numpy's without AVX-512
+            libm.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0)),
+            libm.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
         ],
         axis=1,
     )

@@ -1,0 +1,40 @@
+"""exp, pow, atan2 and asin over float64 arrays through the C library's functions (Python's math), not numpy's.
+
+numpy computes these (and log) with its own SIMD code where the CPU has AVX-512 (its X86_V4 / AVX512_ICL
+dispatch, e.g. this AMD EPYC machine of 21 Dec) and with the C library's functions elsewhere, and the two
+differ in the last bits: the stores, the report and tests/test_speed_identity.py's golden runs were made on
+machines without AVX-512. Through the C library, a run's numbers are the same on either (measured: with
+numpy's own functions the golden runs on uneven ground differ everywhere, their terrain's falloff being
+`dist ** 5`, and on flat ground in roll, pitch and yaw; with these, or with numpy's AVX-512 dispatch turned
+off by NPY_DISABLE_CPU_FEATURES, all 17 pass). sin, cos, sqrt and the sums were the same bits on both
+(tests/test_libm.py). The C control step calls the C library's functions already."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _each(f, *arrays: np.ndarray) -> np.ndarray:
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+    out = np.fromiter(map(f, *(a.ravel().tolist() for a in args)), dtype=np.float64, count=args[0].size)
+    return out.reshape(args[0].shape)
+
+
+def exp(x: np.ndarray) -> np.ndarray:
+    return _each(math.exp, x)
+
+
+def power(x: np.ndarray, p: float) -> np.ndarray:
+    """x ** p, as numpy's power is where it calls the C library's pow (math.pow raises where pow would give
+    a NaN or an infinity: the falloff's distances are in [0, 1])."""
+    return _each(math.pow, x, np.float64(p))
+
+
+def arctan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return _each(math.atan2, y, x)
+
+
+def arcsin(x: np.ndarray) -> np.ndarray:
+    return _each(math.asin, x)

@@ -1,0 +1,43 @@
+"""repro.model.libm: exp, pow, atan2 and asin through the C library, the same bits on CPUs with and without
+AVX-512 (numpy's own SIMD versions differ there: see the module). References: Python's math, element by
+element, and the scalar roll/pitch/yaw the control step uses."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from repro.model import libm
+from repro.sim.physics import quat_to_rpy, quat_to_rpy_array
+
+
+def _bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a, dtype=np.float64).tobytes()
+
+
+def test_each_function_is_the_c_library_s_element_by_element():
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-1, 1, 2000), [0.0, -0.0, 1.0, -1.0, 5e-324, np.nan]])
+    y = rng.uniform(-2, 2, x.size)
+    d = np.abs(x)
+    assert _bits(libm.arcsin(x)) == _bits(np.array([math.asin(v) for v in x]))
+    assert _bits(libm.arctan2(y, x)) == _bits(np.array([math.atan2(a, b) for a, b in zip(y, x)]))
+    assert _bits(libm.exp(-30 * d)) == _bits(np.array([math.exp(v) for v in -30 * d]))
+    for p in (3, 4, 5, 1.7):
+        assert _bits(libm.power(d, p)) == _bits(np.array([math.pow(v, p) for v in d]))
+
+
+def test_shapes_broadcast_as_numpy_s():
+    col, row = np.linspace(0, 1, 5)[:, None], np.linspace(-1, 1, 7)[None, :]
+    assert libm.arctan2(col, row).shape == (5, 7) and libm.power(col, 5).shape == (5, 1)
+    assert libm.exp(np.zeros((0, 3))).shape == (0, 3)
+
+
+def test_roll_pitch_yaw_of_rows_are_the_control_step_s():
+    """The timeseries' angles (rows) against the scalar conversion the control step and fall check use."""
+    rng = np.random.default_rng(4)
+    q = rng.normal(size=(500, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rows = quat_to_rpy_array(q)
+    assert _bits(rows) == _bits(np.array([quat_to_rpy(r) for r in q]))
