@@ -13,6 +13,7 @@ from rich.text import Text
 from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
 from repro.config.files import ConfigError
 from repro.config.schema import ExperimentConfig, missing_engine
+from repro.collector import settle
 from repro.store.refresh import refresh_summaries
 from repro.store.execute import (
     ExperimentOutcome,
@@ -91,6 +92,7 @@ def run_experiment(
         store.prepare_experiment(exp.name)
         store.clean_temporaries(exp.name)
     pending, done, damaged = plan_pending(planned, store, force)
+    settle()  # the command's imports and planning are done: the garbage collector back on (repro.collector)
     for engine in sorted({run.config.physics.engine for run in pending}):  # before any run starts
         if (missing := missing_engine(engine)) is not None:
             n = sum(run.config.physics.engine == engine for run in pending)

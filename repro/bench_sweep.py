@@ -47,7 +47,15 @@ with tempfile.TemporaryDirectory() as tmp:
 print(json.dumps(rows))
 """
 
-_ONE_RUN = "import sys\nfrom repro.cli import main\nsys.argv = ['repro', *sys.argv[1:]]\nmain()\n"
+# the console script's function (pyproject.toml); a --tree from before repro.entry has it in repro.cli
+_ONE_RUN = """import sys
+try:
+    from repro.entry import main
+except ImportError:
+    from repro.cli import main
+sys.argv = ['repro', *sys.argv[1:]]
+main()
+"""
 
 
 def _experiment(folder: Path, n_runs: int, duration: float) -> Path:

@@ -8,7 +8,6 @@ from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
-from rich.table import Table
 from rich.text import Text
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
@@ -132,6 +131,8 @@ def list_() -> None:
     """The experiments in experiments/ with their descriptions and run counts (an invalid file is shown as such)."""
     from repro.api import resolve_experiments
     from repro.config.experiment import grid_size, list_experiments, load_experiment
+    from rich.table import Table
+
     from repro.config.files import ConfigError
 
     table = Table("experiment", "runs", "description")
@@ -149,6 +150,8 @@ def list_() -> None:
 def assumptions(as_json: Annotated[bool, typer.Option("--json")] = False) -> None:
     """Every value the paper leaves out, with the reason for our choice."""
     from dataclasses import asdict
+
+    from rich.table import Table
 
     from repro.assumptions import ASSUMPTIONS
 
@@ -324,15 +327,10 @@ def bench(
 
 
 def main() -> None:  # pragma: no cover
-    import os
-    import sys
+    """The `repro` command (repro.entry.main: what the process does before the imports and at its exit)."""
+    from repro.entry import main as entry
 
-    if sys.argv[1:2] == ["run"] and "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "disable"  # as `run` sets it, before the fork server inherits the environment
-        from repro.store.pool import start_early_for
-
-        start_early_for(sys.argv[1:])  # a sweep's workers start importing now, beside this process's imports
-    app()
+    entry()
 
 
 if __name__ == "__main__":  # python -m repro.cli

@@ -16,7 +16,9 @@ HEAVY = ["pandas", "dm_control", "mujoco", "matplotlib", "rerun", "optuna", "ray
 
 def _imported_by(code: str) -> dict[str, bool]:
     env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable")
-    probe = f"import sys, json\n{code}\nprint(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))"
+    # printed at exit: the `repro` command ends its process in its exit handlers (repro.entry.exit_now)
+    probe = (f"import atexit, sys, json\natexit.register(lambda: print(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}})))\n"
+             f"{code}\n")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from multiprocessing import get_context
 
-PRELOAD = ["repro.store.execute", "repro.sim.episode", "repro.cli"]
+PRELOAD = ["repro.preload"]  # the simulation, the store and the CLI, collector off while they import
 
 
 def pool_context():
