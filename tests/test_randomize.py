@@ -184,3 +184,69 @@ def test_kept_draws_are_the_generators_own():
         d = Dist(dist="normal", mean=low, std=0.0, low=low, high=1.0)
         assert repr(_drawn(d, 11, "latency_s", 4)) == repr(draw(d, _rng(11, "latency_s"), 4))
     assert _drawn_once.cache_info().currsize == 2
+
+
+def _validated_with_draws(cfg: RunConfig) -> RunConfig:
+    """The reference of with_drawn_conditions: the config with its draws, validated again in full."""
+    from repro.config.randomize import draw_conditions
+
+    if cfg.randomize is None:
+        return cfg
+    return RunConfig.model_validate(cfg.model_dump(mode="json") | draw_conditions(cfg.randomize, cfg))
+
+
+def test_drawn_configs_are_the_fully_validated_ones_on_every_experiment(monkeypatch):
+    """The copy with validated drawn fields (no second validation of the rest) against validating the
+    changed config, on every run of the shipped experiments (pushes, latency, engines, terrains,
+    gains), and on sensor noise draws."""
+    import repro.config.experiment as experiment
+    from repro.config.files import EXPERIMENTS_DIR
+    from repro.store.runstore import run_id
+
+    compared = []
+
+    def both(cfg: RunConfig) -> RunConfig:
+        fast = with_drawn_conditions(cfg)
+        if len(compared) % 3 and not (cfg.randomize and cfg.randomize.push):  # every third run, and every push
+            compared.append(False)
+            return fast
+        full = _validated_with_draws(cfg)
+        assert repr(fast) == repr(full) and fast.model_dump(mode="json") == full.model_dump(mode="json")
+        assert run_id(fast) == run_id(full)
+        compared.append(True)
+        return fast
+
+    monkeypatch.setattr(experiment, "with_drawn_conditions", both)
+    for path in sorted(EXPERIMENTS_DIR.glob("*.yaml")):
+        experiment._EXPANDED.clear()
+        expand(load_experiment(str(path)))
+    noise = {"imu_angle_deg": {"low": 0.0, "high": 0.5}, "gyro_rad_s": {"dist": "normal", "mean": 0.1, "std": 0.05,
+                                                                        "low": 0.0, "high": 0.3}}  # fmt: skip
+    both(RunConfig.model_validate({"randomize": {**NOMINAL, **noise}, "seed": 7}))
+    assert sum(compared) > 500
+
+
+def test_a_draw_the_run_refuses_is_reported_as_validation_reports_it():
+    """A push drawn to end after the run: the same ValidationError from both paths."""
+    from pydantic import ValidationError
+
+    push = {"time_s": {"low": 0.9, "high": 0.95}, "impulse_ns": {"low": 10.0, "high": 20.0}, "duration_s": 0.2}
+    cfg = RunConfig.model_validate({"randomize": {**NOMINAL, "push": push}, "duration": 1.0, "stats_start": 0.5})
+    with pytest.raises(ValidationError) as fast:
+        with_drawn_conditions(cfg)
+    with pytest.raises(ValidationError) as full:
+        _validated_with_draws(cfg)
+    def shown(e):  # ctx holds the exception object itself: compared by its text
+        return [(d["type"], d["loc"], d["msg"], d["input"]) for d in e.value.errors()]
+
+    assert shown(fast) == shown(full) and "ends after the run" in str(fast.value)
+
+
+def test_the_drawn_fields_are_checked_by_the_one_after_validator():
+    """with_drawn_conditions runs RunConfig's _consistent on its copy: it must be RunConfig's only
+    after-validator, and no field validator may read the fields it replaces."""
+    decorators = RunConfig.__pydantic_decorators__
+    after = [name for name, d in decorators.model_validators.items() if d.info.mode == "after"]
+    assert after == ["_consistent"]
+    read = {f for d in decorators.field_validators.values() for f in d.info.fields}
+    assert not read & {"conditions", "noise"}

@@ -21,6 +21,7 @@ from repro.config.files import (
 )
 from repro.config.randomize import with_drawn_conditions
 from repro.config.schema import ExperimentConfig, RunConfig, Times
+from repro.config.ids import run_id
 
 # Limits of one experiment (the shipped ones: paper 800 runs, sensitivity 1,116). The grid's size is
 # computed from the axes' lengths before anything is expanded; `repro run --max-runs N` raises it.
@@ -300,7 +301,7 @@ def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, 
                 raise ConfigError(f"{where(point)}: {field}: {seed} is a training seed of `repro tune` (seeds from "
                                   f"{MAX_SEEDS} up); an experiment evaluates seeds 0-{MAX_SEEDS - 1}")
         resolved = cfg.model_dump(mode="json")
-        key = json.dumps(resolved, sort_keys=True)
+        key = run_id(cfg)  # one run: the same resolved config (the store asks for the id next: it is kept)
         if key in seen:
             oat = [(a, v) for a, v in point.items() if form_of[a] == "one_at_a_time"]
             if oat and not any(form_of[a] == "one_at_a_time" for a in seen[key]):

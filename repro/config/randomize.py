@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from repro.config.schema import Conditions, Dist, Push, Randomize, RunConfig
+from repro.config.schema import Conditions, Dist, NoiseConfig, Push, Randomize, RunConfig
 
 # One stream per entry; a new entry takes a new number (never reuse one: old draws would change).
 STREAMS = {
@@ -66,8 +66,8 @@ def draw(d: Dist, rng: np.random.Generator, n: int | None = None) -> float | tup
     return values[0] if n is None else values
 
 
-def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
-    """The run config's changes (as a dict for model_validate): `conditions` and, if drawn, `noise`."""
+def drawn_fields(spec: Randomize, cfg: RunConfig) -> dict[str, Conditions | NoiseConfig]:
+    """The run config's changes, validated: `conditions` and, if drawn, `noise`."""
     seed = cfg.seed
     c: dict[str, Any] = {}
     noise: dict[str, float] = {}
@@ -99,15 +99,31 @@ def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
                     duration_s=p.duration_s)  # fmt: skip
         c["pushes"] = [push.model_dump()]
     # drawn entries replace the config's own; entries not drawn keep what the config set by hand
-    out: dict[str, Any] = {"conditions": Conditions.model_validate(cfg.conditions.model_dump() | c).model_dump(mode="json")}
+    out: dict[str, Conditions | NoiseConfig] = {"conditions": Conditions.model_validate(cfg.conditions.model_dump() | c)}
     if noise:
-        out["noise"] = cfg.noise.model_dump() | noise
+        out["noise"] = NoiseConfig.model_validate(cfg.noise.model_dump() | noise)
     return out
 
 
+
+def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
+    """The run config's changes as JSON data (for model_validate): `conditions` and, if drawn, `noise`."""
+    return {name: value.model_dump(mode="json") for name, value in drawn_fields(spec, cfg).items()}
+
+
 def with_drawn_conditions(cfg: RunConfig) -> RunConfig:
-    """The run config with its `randomize:` draws filled in (unchanged without `randomize:`)."""
+    """The run config with its `randomize:` draws filled in (unchanged without `randomize:`).
+
+    What validating the changed config would give (tests/test_randomize.py compares the two on every
+    experiment's runs), without validating the rest again (~0.2 ms a run, a third of a sweep's planning):
+    the drawn fields are validated by their own models, then RunConfig's cross-field checks (_consistent,
+    its one after-validator; no field validator reads these fields) run on the copy. Where they refuse it,
+    the changed config is validated, to raise the ValidationError a sweep reports."""
     if cfg.randomize is None:
         return cfg
-    data = cfg.model_dump(mode="json") | draw_conditions(cfg.randomize, cfg)
-    return RunConfig.model_validate(data)
+    changes = drawn_fields(cfg.randomize, cfg)
+    drawn = cfg.model_copy(update=changes)
+    try:
+        return drawn._consistent()
+    except ValueError:
+        return RunConfig.model_validate(cfg.model_dump(mode="json") | {k: v.model_dump(mode="json") for k, v in changes.items()})

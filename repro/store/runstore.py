@@ -36,16 +36,13 @@ if TYPE_CHECKING:
 import repro
 from repro.code_version import PACKAGE_DIR, SIM_SOURCES, code_version  # noqa: F401 (re-exported)
 from repro.config.schema import RunConfig
+from repro.config.ids import config_dict, run_id  # noqa: F401 (re-exported)
 
 TMP_PREFIX = ".tmp-"
 CONFIG_FILE, TIMESERIES_FILE, SUMMARY_FILE, PROVENANCE_FILE = (
     "config.yaml", "timeseries.parquet", "summary.json", "provenance.json",
 )  # fmt: skip
 RECORDING_FILE, CONTACTS_FILE = "recording.rrd", "contacts.parquet"
-
-
-def config_dict(cfg: RunConfig) -> dict[str, Any]:
-    return cfg.model_dump(mode="json")
 
 
 # libyaml's emitter where PyYAML has it: the same text as yaml.safe_dump (tests/test_store_integrity.py), 4x faster
@@ -80,11 +77,6 @@ def config_yaml(cfg: RunConfig) -> str:
 
 _SECTION_TEXT: dict[str, str] = {}  # section key and value (JSON) -> its YAML text, oldest first
 _SECTION_TEXT_KEEP = 512
-
-
-def run_id(cfg: RunConfig) -> str:
-    blob = json.dumps({"config": config_dict(cfg), "code": code_version()}, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 @lru_cache(maxsize=1)
