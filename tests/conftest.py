@@ -1,3 +1,4 @@
+import repro  # noqa: F401  (first, before numpy: it pins numpy's BLAS kernels, repro/__init__.py)
 import atexit
 import os
 import shutil

@@ -121,10 +121,30 @@ def _versions() -> dict[str, Any]:
         "mujoco": mujoco.__version__,
         "dm_control": getattr(dm_control, "__version__", None) or _dist_version("dm-control"),
         "numpy": numpy.__version__,
+        "openblas_core": _blas_core(),  # the kernels numpy's BLAS uses (pinned by repro/__init__.py)
         "python": platform.python_version(),
         "platform": platform.platform(),
         "machine": platform.machine(),
     }
+
+
+def _blas_core() -> str | None:
+    """The kernels numpy's OpenBLAS runs (its name for them: Haswell, SkylakeX, ...), asked of the library
+    numpy loaded (a numpy wheel's scipy-openblas; None for another BLAS). What repro/__init__.py pins
+    where it could: a process that imported numpy first runs the kernels OpenBLAS chose."""
+    import ctypes
+    import glob
+
+    import numpy
+
+    for path in glob.glob(os.path.join(os.path.dirname(numpy.__file__) + ".libs", "libscipy_openblas*.so*")):
+        try:
+            corename = ctypes.CDLL(path).scipy_openblas_get_corename64_
+        except (OSError, AttributeError):
+            continue
+        corename.restype = ctypes.c_char_p
+        return corename().decode()
+    return None
 
 
 def _dist_version(name: str) -> str | None:
