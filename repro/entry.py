@@ -9,7 +9,7 @@ Standard library only at import, so that it runs first:
   installed package's entry points, ~15 ms, for validating repro's own configs. Set the variable to an
   empty string to have them.
 - On the way out, `exit_now` runs the exit handlers (atexit: multiprocessing's, Ray's, temporary folders'
-  finalizers) and flushes the standard streams, then ends the process without the interpreter's teardown
+  finalizers) and flushes the standard streams (Python's and the C library's), then ends the process without the interpreter's teardown
   (freeing every module and object, the libraries' destructors: ~0.15 s after a run's imports). Every file
   repro writes is closed before the command returns (the run store writes each file and renames it into
   place), so nothing is lost. With a non-daemon thread still running, or a stream that cannot be flushed,
@@ -57,9 +57,18 @@ def exit_now(code: object) -> None:
 
     atexit._run_exitfuncs()  # what a normal exit runs first (after joining threads: none are left)
     try:
-        for stream in (sys.stdout, sys.stderr):
-            if stream is not None:
-                stream.flush()
+        for stream in {id(s): s for s in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__) if s is not None}.values():
+            stream.flush()
     except (OSError, ValueError):  # a closed pipe: the normal exit reports it as Python does
         return
+    _flush_c_stdio()  # what C code printed (a library's warnings) and still holds in its buffers
     os._exit(code or 0)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask (not on this platform): nothing buffered there
+        pass

@@ -4,11 +4,17 @@ repro.collector), then frozen, so that no worker's collection scans them (and th
 
 import gc
 
+import importlib
+
 gc.disable()
 try:
-    import repro.cli  # noqa: F401  (a worker runs the main module again after its fork: see repro.store.pool)
-    import repro.sim.episode  # noqa: F401
-    import repro.store.execute  # noqa: F401
+    # each on its own, as the fork server tries each preload; the CLI: a worker runs the main module (the
+    # console script, `from repro.entry import main`) again after its fork, see repro.store.pool
+    for _name in ("repro.store.execute", "repro.sim.episode", "repro.cli"):
+        try:
+            importlib.import_module(_name)
+        except ImportError:
+            pass
     from repro.store.runstore import now, provenance
 
     provenance(now())  # the code's and platform's part, once for every worker (git and platform run programs)

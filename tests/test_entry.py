@@ -67,11 +67,12 @@ def test_bad_input_exits_2_with_its_one_line_error(tmp_path):
 
 
 def test_a_thread_still_running_is_waited_for(tmp_path):
-    """With a non-daemon thread alive the process exits the normal way, which joins it."""
+    """With a non-daemon thread alive the process exits the normal way, which joins it. The thread waits
+    for the main thread to end, which it does only in a normal shutdown (os._exit would end both first)."""
     marker = tmp_path / "thread-done"
-    before = ("import threading, time, pathlib\n"
-              f"threading.Thread(target=lambda: (time.sleep(1.0), pathlib.Path({str(marker)!r}).write_text('done'))).start()")
-    out = _python(_command(["list"], before), tmp_path)
+    before = ("import threading, pathlib\n"
+              f"threading.Thread(target=lambda: (threading.main_thread().join(), pathlib.Path({str(marker)!r}).write_text('done'))).start()")
+    out = _python(_command(["schema"], before), tmp_path)
     assert out.returncode == 0, out.stderr
     assert marker.read_text() == "done"
 
@@ -85,8 +86,14 @@ def test_exit_now_ends_with_the_code_after_the_handlers(tmp_path, code, status):
     assert (out.returncode, out.stdout, marker.read_text()) == (status, "said", "ran")
 
 
-def test_exit_now_leaves_a_text_code_to_python():
-    entry.exit_now("a message")  # returns: Python prints the message and exits 1
+def test_a_text_code_is_left_to_python(tmp_path):
+    """exit_now returns for a code that is not a number; Python then prints it, exits 1 and runs the exit
+    handlers once (exit_now has not run them)."""
+    marker = tmp_path / "handler"
+    out = _python("import atexit, pathlib\nfrom repro.entry import exit_now\n"
+                  f"atexit.register(lambda: pathlib.Path({str(marker)!r}).open('a').write('ran'))\n"
+                  "exit_now('a message')\nraise SystemExit('a message')\n", tmp_path)  # fmt: skip
+    assert (out.returncode, out.stderr.strip(), marker.read_text()) == (1, "a message", "ran")
 
 
 def test_the_collector_is_held_for_the_imports_and_settled_with_them_frozen(tmp_path):

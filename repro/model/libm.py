@@ -6,8 +6,13 @@ differ in the last bits: the stores, the report and tests/test_speed_identity.py
 machines without AVX-512. Through the C library, a run's numbers are the same on either (measured: with
 numpy's own functions the golden runs on uneven ground differ everywhere, their terrain's falloff being
 `dist ** 5`, and on flat ground in roll, pitch and yaw; with these, or with numpy's AVX-512 dispatch turned
-off by NPY_DISABLE_CPU_FEATURES, all 17 pass). sin, cos, sqrt and the sums were the same bits on both
-(tests/test_libm.py). The C control step calls the C library's functions already."""
+off by NPY_DISABLE_CPU_FEATURES, all 17 pass). sin, cos, sqrt, the sums, einsum and dot gave the same bits
+with and without AVX-512 (compared on 200,000 random arguments; so did a reviewer's probe of degrees,
+radians, hypot, norm, cross, median and the random draws). The C control step calls the C library already.
+
+Unlike numpy, math raises where the result is not finite (exp(800), pow(0, -1), pow(-1, 0.5)): the callers'
+arguments keep them finite (the falloff's distances are in [0, 1], the Gaussian's exponents <= 0, asin's
+argument clipped to [-1, 1]). A 0-d input gives a 0-d array."""
 
 from __future__ import annotations
 
@@ -27,8 +32,7 @@ def exp(x: np.ndarray) -> np.ndarray:
 
 
 def power(x: np.ndarray, p: float) -> np.ndarray:
-    """x ** p, as numpy's power is where it calls the C library's pow (math.pow raises where pow would give
-    a NaN or an infinity: the falloff's distances are in [0, 1])."""
+    """x ** p, as numpy's power gives it where it calls the C library's pow (without AVX-512)."""
     return _each(math.pow, x, np.float64(p))
 
 

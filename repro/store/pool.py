@@ -3,8 +3,8 @@
 Standard library only, so that `repro run` can start the server first thing, before its own imports
 and the sweep's planning (~0.7 s of the server's imports then overlap them on another core). The
 server also imports the CLI: each worker runs the main module again after its fork (multiprocessing's
-spawn preparation), and for the `repro` script that is `from repro.cli import main`, which then finds
-the module imported. (`"__main__"` in the preload would not do it on CPython 3.11: the fork server is
+spawn preparation): for the `repro` script that is `from repro.entry import main` (standard library
+only), for `python -m repro.cli` the CLI, which then finds the module imported (repro.preload). (`"__main__"` in the preload would not do it on CPython 3.11: the fork server is
 never given the main module's path.)
 """
 
