@@ -246,7 +246,8 @@ def test_the_drawn_fields_are_checked_by_the_one_after_validator():
     """with_drawn_conditions runs RunConfig's _consistent on its copy: it must be RunConfig's only
     after-validator, and no field validator may read the fields it replaces."""
     decorators = RunConfig.__pydantic_decorators__
-    after = [name for name, d in decorators.model_validators.items() if d.info.mode == "after"]
-    assert after == ["_consistent"]
+    modes = {name: d.info.mode for name, d in decorators.model_validators.items()}
+    assert modes == {"_no_bool_number_coercion": "before", "_consistent": "after"}  # the before one only checks
     read = {f for d in decorators.field_validators.values() for f in d.info.fields}
-    assert not read & {"conditions", "noise"}
+    assert not read & {"conditions", "noise", "*"}
+    assert not decorators.root_validators and not decorators.field_serializers and not decorators.model_serializers

@@ -61,8 +61,8 @@ def draw(d: Dist, rng: np.random.Generator, n: int | None = None) -> float | tup
     if d.dist == "uniform":
         x = rng.uniform(d.low, d.high, size)
     else:
-        x = np.clip(rng.normal(d.mean, d.std, size), d.low, d.high)
-    values = tuple(float(v) for v in x)
+        x = rng.normal(d.mean, d.std, size).clip(d.low, d.high)  # np.clip's ufunc, without its wrapper
+    values = tuple(x.tolist())  # Python floats of the same values
     return values[0] if n is None else values
 
 
@@ -114,8 +114,9 @@ def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
 def with_drawn_conditions(cfg: RunConfig) -> RunConfig:
     """The run config with its `randomize:` draws filled in (unchanged without `randomize:`).
 
-    What validating the changed config would give (tests/test_randomize.py compares the two on every
-    experiment's runs), without validating the rest again (~0.2 ms a run, a third of a sweep's planning):
+    What validating the changed config would give, the same values, dump and run id (tests/test_randomize.py
+    compares the two on every experiment's runs; only pydantic's record of which fields were given differs,
+    which repro never reads), without validating the rest again (~0.2 ms a run, a third of a sweep's planning):
     the drawn fields are validated by their own models, then RunConfig's cross-field checks (_consistent,
     its one after-validator; no field validator reads these fields) run on the copy. Where they refuse it,
     the changed config is validated, to raise the ValidationError a sweep reports."""

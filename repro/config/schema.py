@@ -75,6 +75,8 @@ class Strict(BaseModel):
                     continue
                 problem = _strict_scalar(value, check.kinds)
             elif isinstance(value, (list, tuple)):  # a tuple or list field: the kinds of each element
+                if check.fine and all(type(v) in check.fine for v in value):  # the common case, no call each
+                    continue
                 items = zip(check.kinds, value) if isinstance(check, _Fixed) else ((check.kinds, v) for v in value)
                 for i, (item_kinds, item) in enumerate(items):
                     if problem := _strict_scalar(item, item_kinds):
@@ -92,10 +94,12 @@ class _Scalar(typing.NamedTuple):
 
 class _Fixed(typing.NamedTuple):  # tuple[X, Y, ...]: element i has kinds[i]
     kinds: tuple[set[str], ...]
+    fine: tuple[type, ...] = ()  # the exact types every element's kinds accept without looking further
 
 
 class _Each(typing.NamedTuple):  # tuple[X, ...], list[X]: every element has kinds
     kinds: set[str]
+    fine: tuple[type, ...] = ()
 
 
 def _refusable(kinds: set[str]) -> bool:
@@ -130,10 +134,17 @@ def _field_checks(cls: type[BaseModel]) -> dict[str, _Scalar | _Fixed | _Each]:
         if (elements := _elements(annotation)) is not None:
             kinds = elements.kinds if isinstance(elements, _Fixed) else (elements.kinds,)
             if any(_refusable(k) for k in kinds):
-                out[name] = elements
+                # the types fine for every element: for each kind _strict_scalar can refuse
+                fine = set.intersection(*(set(_fine(k)) for k in kinds if _refusable(k)))
+                out[name] = elements._replace(fine=tuple(t for t in (int, float, bool, type(None)) if t in fine))
         elif _refusable(kinds := _scalar_kinds(annotation)):
-            out[name] = _Scalar(kinds, (int, float, type(None)) if "number" in kinds else (bool, type(None)))
+            out[name] = _Scalar(kinds, _fine(kinds))
     return out
+
+
+def _fine(kinds: set[str]) -> tuple[type, ...]:
+    """The exact types _strict_scalar accepts for these (refusable) kinds without looking further."""
+    return (int, float, type(None)) if "number" in kinds else (bool, type(None))
 
 
 PosFloat = Annotated[float, Field(gt=0)]

@@ -153,16 +153,17 @@ def plan_pending(
         return list(runs), [], []
     ids = [run_id(run.config) for run in runs]
     # verification hashes every file of a run (~6 ms for a recorded 20 s run): threads, as hashlib and
-    # file reads release the GIL
+    # file reads release the GIL; a run without a folder (all of a new sweep's) is pending without a thread
+    present = [i for i, (run, rid) in enumerate(zip(runs, ids)) if store.run_dir(run.experiment, rid).exists()]
     with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
-        problems = list(pool.map(lambda r_id: store.verify_run(r_id[0].experiment, r_id[1]), zip(runs, ids)))
-    for run, rid, problem in zip(runs, ids, problems):
-        folder = store.run_dir(run.experiment, rid)
-        if problem is None:
+        problems = dict(zip(present, pool.map(lambda i: store.verify_run(runs[i].experiment, ids[i]), present)))
+    for i, (run, rid) in enumerate(zip(runs, ids)):
+        if i not in problems:
+            pending.append(run)
+        elif problems[i] is None:
             done.append(store.read_summary(run.experiment, rid))
         else:
-            if folder.exists():
-                damaged.append(Damaged(run.experiment, rid, problem))
+            damaged.append(Damaged(run.experiment, rid, problems[i]))
             pending.append(run)
     return pending, done, damaged
 
