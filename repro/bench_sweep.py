@@ -15,6 +15,8 @@ measures another checkout the same way, for before/after figures in one session)
 - `per_run`: runs one after the other in one process (`execute_run`, the worker's function): the time
   of a whole run (simulate, summarise, write its folder) outside mj_step, median, wall and CPU (mj_step's
   CPU estimated from its wall time by the run's CPU/wall ratio).
+- `planning`: a sweep driver's imports and its planning (load, expand, check the store) of the 400-run
+  sweep, apart, in a fresh process: the part of a sweep's start-up that grows with its runs.
 - `one_run`: `repro run flat-trot --no-record` as a whole process (a fresh store), wall and CPU, on a cold
   model cache (it compiles) and then a warm one (it loads the compiled model), and warm again with
   Python's bytecode cache on (this machine turns it off: PYTHONDONTWRITEBYTECODE=1).
@@ -228,12 +230,50 @@ def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
     return out
 
 
+_PLANNING = r"""
+import json, sys, time
+t0 = time.perf_counter()
+from pathlib import Path
+from repro.api import resolve_experiments
+from repro.config.experiment import expand
+from repro.store.execute import plan_pending
+from repro.store.runstore import RunStore
+t1 = time.perf_counter()
+exps = resolve_experiments(sys.argv[1])
+planned = [r for e in exps for r in expand(e)]
+t2 = time.perf_counter()
+store = RunStore(Path(sys.argv[2]))
+store.prepare()
+pending, _, _ = plan_pending(planned, store, False)
+t3 = time.perf_counter()
+print(json.dumps([t1 - t0, t2 - t1, t3 - t2, len(pending)]))
+"""
+
+
+def planning(n_runs: int, duration: float = 5.0, repeats: int = 3, tree: Path | None = None) -> dict[str, Any]:
+    """What a sweep's driver does before its first run can start, apart: its imports (of repro.api; the CLI
+    adds typer's), then loading and expanding the experiment (validating each run, drawing its conditions)
+    and checking the store for it (an empty store: every run pending), in a fresh process (median of
+    repeats; the collector on, as in a library caller's process). The bench's sweeps draw a new seed per
+    run, the dearest case: a sweep of controllers or heights per seed draws each seed once."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        exp = _experiment(Path(tmp), n_runs, duration)
+        for i in range(repeats):
+            rows.append(json.loads(_python(_PLANNING, [str(exp), str(Path(tmp) / f"runs{i}")], tree)))
+    imports, expand_s, store_s = (statistics.median(r[k] for r in rows) for k in range(3))
+    return {"runs": n_runs, "imports_s": imports, "expand_s": expand_s, "store_check_s": store_s,
+            "per_run_ms": 1000 * (expand_s + store_s) / n_runs, "pending": rows[0][3]}  # fmt: skip
+
+
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:
     if quick:
         return {"sweep_long": sweep(8, 1.0, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
-                "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree)}  # fmt: skip
+                "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree),
+                "planning": planning(12, repeats=1, tree=tree)}  # fmt: skip
     return {"sweep_long": sweep(90, 20.0, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
-            "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree)}  # fmt: skip
+            "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree),
+            "planning": planning(400, tree=tree)}  # fmt: skip
 
 
 if __name__ == "__main__":  # python -m repro.bench_sweep [--quick] [--tree DIR]

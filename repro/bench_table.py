@@ -84,6 +84,10 @@ def print_sweep(s: dict[str, Any], console: Console) -> None:
     console.print(f"per-run overhead outside mj_step ({p['runs']} runs of {p['duration_s']:g} s, one process, median): "
                   f"{p['overhead_cpu_ms']:.1f} ms CPU, {p['overhead_wall_ms']:.1f} ms wall (run {p['run_cpu_ms']:.1f} ms "
                   f"CPU, mj_step {p['mj_step_ms']:.1f} ms wall)")  # fmt: skip
+    if (pl := s.get("planning")) is not None:
+        console.print(f"a sweep driver's planning of {pl['runs']} runs (fresh process, median): imports {pl['imports_s']:.2f} s, "
+                      f"load and expand {pl['expand_s']:.2f} s, store check {pl['store_check_s']:.2f} s "
+                      f"({pl['per_run_ms']:.2f} ms a run)")  # fmt: skip
     console.print(f"one run as a process (repro run flat-trot --no-record, median of {o['repeats']}): "
                   f"{o['warm_wall_s']:.2f} s wall, {o['warm_cpu_s']:.2f} s CPU with its compiled model on disk; "
                   f"{o['cold_wall_s']:.2f} s wall, {o['cold_cpu_s']:.2f} s CPU compiling it")  # fmt: skip
