@@ -379,3 +379,22 @@ def test_virtual_wrench_gravity_and_stance_torques(c, rng):
 def test_the_kernels_test_their_argument_count(c):
     with pytest.raises(TypeError, match="forward takes 4 numbers"):
         c.kernel_forward(1.0, 2.0)
+
+
+def test_rpy_rows_are_the_array_conversion_s(rng):
+    """_native.rpy_rows (the timeseries' angles) against physics.quat_to_rpy_array (the C library through
+    Python's math), bit for bit: normalised and unnormalised quaternions (asin's argument clipped), signed
+    zeros, NaN rows (a divergence: NaN, not quat_to_rpy's clipped -pi/2), rows of a wider qpos."""
+    from repro.sim.native_loop import rpy_rows
+    from repro.sim.physics import quat_to_rpy_array
+
+    q = rng.normal(size=(3000, 11))
+    q[:1000, 3:7] /= np.linalg.norm(q[:1000, 3:7], axis=1, keepdims=True)
+    q[1000:1500, 3:7] *= 3.0  # |2(wy - zx)| > 1
+    q[1500:1510, 3:7] = np.nan
+    q[1510:1520, 3:7] = [-0.0, 0.0, -0.0, 0.0]
+    q[1520:1530, 3:7] = [1.0, -0.0, 0.0, -0.0]
+    got, want = rpy_rows(q), quat_to_rpy_array(q[:, 3:7])
+    assert got.shape == (3000, 3) and got.tobytes() == want.tobytes()
+    assert rpy_rows(np.asfortranarray(q)).tobytes() == want.tobytes()  # not C-contiguous: the array version
+    assert rpy_rows(np.empty((0, 7))).shape == (0, 3)

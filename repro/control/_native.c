@@ -646,6 +646,32 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* rpy_rows(qpos, stride, offset, n, out): physics.quat_to_rpy_array, the timeseries' roll, pitch, yaw of n
+ * quaternions (qpos + k * stride + offset, MuJoCo's wxyz) into out (n, 3) row-major: the C library's atan2
+ * and asin, as physics.quat_to_rpy_array calls them (repro/model/libm.py), its asin argument clipped as
+ * np.clip does (a NaN stays NaN, unlike quat_to_rpy's Python min/max). */
+static PyObject *rpy_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) { PyErr_SetString(PyExc_TypeError, "rpy_rows(qpos, stride, offset, n, out)"); return NULL; }
+    const double *qpos = PyLong_AsVoidPtr(args[0]);
+    long stride = PyLong_AsLong(args[1]), offset = PyLong_AsLong(args[2]), n = PyLong_AsLong(args[3]);
+    double *out = PyLong_AsVoidPtr(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    if (n < 0 || stride < 4 || offset < 0 || offset + 4 > stride || (n && (!qpos || !out))) {
+        PyErr_SetString(PyExc_ValueError, "rpy_rows: non-null arrays and a quaternion inside each row");
+        return NULL;
+    }
+    for (long k = 0; k < n; k++) {
+        const double *q = qpos + k * stride + offset;
+        double w = q[0], x = q[1], y = q[2], z = q[3];
+        double s = 2 * (w * y - z * x);
+        s = s < -1.0 ? -1.0 : (s > 1.0 ? 1.0 : s);
+        out[3 * k] = atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y));
+        out[3 * k + 1] = asin(s);
+        out[3 * k + 2] = atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z));
+    }
+    Py_RETURN_NONE;
+}
+
 /* contacts.parquet's arithmetic, as contacts.contact_arrays computes it in numpy (its reference), in its
  * order of operations: the sums of three products as numpy's einsum and norm sum them (contacts._dot3,
  * _norm3: einsum's leading 0.0 + turns a -0.0 into +0.0, which the compiler keeps without
@@ -876,6 +902,7 @@ static PyMethodDef METHODS[] = {
     {"diverged", diverged, METH_O, "diverged(ctx) -> bool"},
     {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
     {"contact_table", (PyCFunction)(void (*)(void))contact_table, METH_FASTCALL, "contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, heights, nrow, ncol, size_x, size_y, plane_height, timestep, slope_step, out)"},
+    {"rpy_rows", (PyCFunction)(void (*)(void))rpy_rows, METH_FASTCALL, "rpy_rows(qpos, stride, offset, n, out)"},
     {"corner_sums", (PyCFunction)(void (*)(void))corner_sums, METH_FASTCALL, "corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out) -> False where an index leaves the permutation"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},

@@ -165,6 +165,19 @@ def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
+def rpy_rows(qpos: np.ndarray, offset: int = 3) -> np.ndarray:
+    """physics.quat_to_rpy_array(qpos[:, offset:offset + 4]), in C where the extension is built (_native.rpy_rows:
+    the same operations and the C library's atan2 and asin, ~10x faster than them through Python's math)."""
+    from repro.sim.physics import quat_to_rpy_array
+    from repro.sim.steppers import _native
+
+    if _native is None or qpos.ndim != 2 or qpos.dtype != np.float64 or not qpos.flags.c_contiguous:
+        return quat_to_rpy_array(qpos[:, offset : offset + 4])
+    out = np.empty((len(qpos), 3))
+    _native.rpy_rows(qpos.ctypes.data, qpos.shape[1], offset, len(qpos), out.ctypes.data)
+    return out
+
+
 def _native_grid(terrain: Any):
     """(_native, heights) where C computes this ground's heights as heights_at does, else (None, None)."""
     from repro.model.terrain import TerrainSurface

@@ -148,8 +148,8 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     import mujoco
 
     from repro.model.robot import hip_offsets
-    from repro.sim.native_loop import heights_at
-    from repro.sim.physics import contacts_from_sensors, quat_to_rpy_array
+    from repro.sim.native_loop import heights_at, rpy_rows
+    from repro.sim.physics import contacts_from_sensors
 
     n = len(log)
     qpos, qvel, sensordata, ctl = log.arrays()
@@ -172,7 +172,7 @@ def timeseries_arrays(log: StepLog, physics, terrain, cfg, native=None, scratch=
     trunk = qpos[:, 0:3]
     foot_h = in_trunk_axes(foot_w - trunk[:, None, :], rot)
     foot_h -= hip_offsets(cfg.robot)[None]
-    rpy = quat_to_rpy_array(qpos[:, 3:7])
+    rpy = rpy_rows(qpos)  # quat_to_rpy_array of qpos[:, 3:7], in C where built
     cy, sy = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
     v = qvel[:, 0:3]
     found, force = contacts_from_sensors(sensordata, ids)
