@@ -41,3 +41,11 @@ def test_roll_pitch_yaw_of_rows_are_the_control_step_s():
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     rows = quat_to_rpy_array(q)
     assert _bits(rows) == _bits(np.array([quat_to_rpy(r) for r in q]))
+
+
+def test_the_terrain_falloff_is_the_polynomial_of_the_c_library_s_powers():
+    """One pass per value against the array expression it replaces, with libm's powers."""
+    d = np.concatenate([np.random.default_rng(6).uniform(0, 1, 3000), [0.0, 1.0, 0.5, 5e-324]])
+    want = 1 - 6 * libm.power(d, 5) + 15 * libm.power(d, 4) - 10 * libm.power(d, 3)
+    assert _bits(libm.quintic_falloff(d)) == _bits(want)
+    assert libm.quintic_falloff(d.reshape(-1, 1)).shape == (d.size, 1)

@@ -36,6 +36,17 @@ def power(x: np.ndarray, p: float) -> np.ndarray:
     return _each(math.pow, x, np.float64(p))
 
 
+def _quintic_falloff(d: float) -> float:
+    return 1 - 6 * math.pow(d, 5) + 15 * math.pow(d, 4) - 10 * math.pow(d, 3)
+
+
+def quintic_falloff(dist: np.ndarray) -> np.ndarray:
+    """1 - 6 d**5 + 15 d**4 - 10 d**3 element by element, numpy's operations in numpy's order (a float's
+    arithmetic is the same in Python and numpy) with the C library's pow: one pass instead of three powers
+    and four array operations (~3x less time for the terrain's per-axis values)."""
+    return _each(_quintic_falloff, dist)
+
+
 def arctan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _each(math.atan2, y, x)
 

@@ -129,7 +129,7 @@ def _axis_terms(v: np.ndarray, per: int) -> AxisTerms:
         g = iv + o
         dist = np.abs(v - g)
         r.append(v - g)
-        poly.append(1 - 6 * libm.power(dist, 5) + 15 * libm.power(dist, 4) - 10 * libm.power(dist, 3))  # 1 - quintic fade: the PROTO's "surflet" (libm: the same bits with and without AVX-512)
+        poly.append(libm.quintic_falloff(dist))  # 1 - 6 d^5 + 15 d^4 - 10 d^3, the PROTO's "surflet" (the C library's pow)
         hashed.append(g.astype(np.int64) % per)
     return np.stack(r), np.stack(poly), np.stack(hashed)
 
