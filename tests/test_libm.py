@@ -49,3 +49,15 @@ def test_the_terrain_falloff_is_the_polynomial_of_the_c_library_s_powers():
     want = 1 - 6 * libm.power(d, 5) + 15 * libm.power(d, 4) - 10 * libm.power(d, 3)
     assert _bits(libm.quintic_falloff(d)) == _bits(want)
     assert libm.quintic_falloff(d.reshape(-1, 1)).shape == (d.size, 1)
+
+
+def test_the_c_falloff_is_the_python_one():
+    """_native.falloff (what a run's terrain uses, set by repro.sim.models) against the Python pass, bit for
+    bit: both call the C library's pow (the exponents reach C at run time: no product in place of pow)."""
+    import repro.sim.models  # noqa: F401  (sets libm.FAST_FALLOFF)
+    from repro.sim.native_loop import _falloff
+
+    assert libm.FAST_FALLOFF is _falloff
+    d = np.concatenate([np.random.default_rng(7).uniform(0, 1, 5000), [0.0, -0.0, 1.0, 0.5, 5e-324, np.nan]])
+    assert _bits(_falloff(d)) == _bits(np.array([libm._quintic_falloff(v) for v in d]))
+    assert _falloff(d[:10].reshape(2, 5)).shape == (2, 5)

@@ -646,6 +646,21 @@ static PyObject *heights(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* falloff(dist, n, e5, e4, e3, out): terrain's 1 - 6 d^e5 + 15 d^e4 - 10 d^e3 (e5, e4, e3 = 5, 4, 3, passed
+ * in so that the compiler cannot turn pow into products) with the C library's pow, in numpy's order of the
+ * array expression: repro/model/libm.quintic_falloff, element by element. */
+static PyObject *falloff(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6) { PyErr_SetString(PyExc_TypeError, "falloff(dist, n, e5, e4, e3, out)"); return NULL; }
+    const double *d = PyLong_AsVoidPtr(args[0]);
+    long n = PyLong_AsLong(args[1]);
+    double e5 = PyFloat_AsDouble(args[2]), e4 = PyFloat_AsDouble(args[3]), e3 = PyFloat_AsDouble(args[4]);
+    double *out = PyLong_AsVoidPtr(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    if (n < 0 || (n && (!d || !out))) { PyErr_SetString(PyExc_ValueError, "falloff: non-null arrays"); return NULL; }
+    for (long i = 0; i < n; i++) out[i] = 1 - 6 * pow(d[i], e5) + 15 * pow(d[i], e4) - 10 * pow(d[i], e3);
+    Py_RETURN_NONE;
+}
+
 /* rpy_rows(qpos, stride, offset, n, out): physics.quat_to_rpy_array, the timeseries' roll, pitch, yaw of n
  * quaternions (qpos + k * stride + offset, MuJoCo's wxyz) into out (n, 3) row-major: the C library's atan2
  * and asin, as physics.quat_to_rpy_array calls them (repro/model/libm.py), its asin argument clipped as
@@ -903,6 +918,7 @@ static PyMethodDef METHODS[] = {
     {"heights", (PyCFunction)(void (*)(void))heights, METH_FASTCALL, "heights(heights, nrow, ncol, size_x, size_y, plane_height, x, y, out, n)"},
     {"contact_table", (PyCFunction)(void (*)(void))contact_table, METH_FASTCALL, "contact_table(ctl, ctl_stride, n_ctl, inner_rows, inner, tail, periods, nsensor, adr, heights, nrow, ncol, size_x, size_y, plane_height, timestep, slope_step, out)"},
     {"rpy_rows", (PyCFunction)(void (*)(void))rpy_rows, METH_FASTCALL, "rpy_rows(qpos, stride, offset, n, out)"},
+    {"falloff", (PyCFunction)(void (*)(void))falloff, METH_FASTCALL, "falloff(dist, n, e5, e4, e3, out)"},
     {"corner_sums", (PyCFunction)(void (*)(void))corner_sums, METH_FASTCALL, "corner_sums(perm, dirs, xr, xp, xh, yr, yp, yh, n, m, out) -> False where an index leaves the permutation"},
     {"loop_create", loop_create, METH_O, "loop_create(params: dict) -> loop capsule"},
     {"run", (PyCFunction)(void (*)(void))run, METH_FASTCALL, "run(ctx, loop, k0, k1) -> (k, code, physics_s, error)"},

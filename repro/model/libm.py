@@ -17,6 +17,7 @@ argument clipped to [-1, 1]). A 0-d input gives a 0-d array."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -40,10 +41,16 @@ def _quintic_falloff(d: float) -> float:
     return 1 - 6 * math.pow(d, 5) + 15 * math.pow(d, 4) - 10 * math.pow(d, 3)
 
 
+# A faster twin of quintic_falloff, (contiguous float64 dist) -> the same array, set by a layer above where
+# the extension is built (repro.sim.native_loop: _native.falloff, the same operations in C with the same pow)
+FAST_FALLOFF: Callable[[np.ndarray], np.ndarray] | None = None
+
+
 def quintic_falloff(dist: np.ndarray) -> np.ndarray:
     """1 - 6 d**5 + 15 d**4 - 10 d**3 element by element, numpy's operations in numpy's order (a float's
-    arithmetic is the same in Python and numpy) with the C library's pow: one pass instead of three powers
-    and four array operations (~3x less time for the terrain's per-axis values)."""
+    arithmetic is the same in Python and numpy) with the C library's pow; in C where built (FAST_FALLOFF)."""
+    if FAST_FALLOFF is not None and isinstance(dist, np.ndarray) and dist.dtype == np.float64:
+        return FAST_FALLOFF(dist)
     return _each(_quintic_falloff, dist)
 
 

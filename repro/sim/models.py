@@ -35,7 +35,9 @@ import numpy as np
 
 from repro.config.schema import RunConfig
 from repro.model.terrain import TerrainSurface, compiled_hfield_data, hfield_placement, terrain_surface
-from repro.sim.native_loop import corner_sums
+from repro.sim.native_loop import corner_sums, use_native_falloff
+
+use_native_falloff()  # the terrain's falloff (libm.quintic_falloff) in C where the extension is built
 
 # Structures a worker keeps (each a few hundred kB): physics-sensitivity cycles through 18 per grid point.
 CACHE_SIZE = 32

@@ -165,6 +165,25 @@ def heights_at(terrain: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
+def _falloff(dist: np.ndarray) -> np.ndarray:
+    """libm.quintic_falloff in C (_native.falloff: its operations, the C library's pow)."""
+    from repro.sim.steppers import _native
+
+    d = np.ascontiguousarray(dist, dtype=np.float64)
+    out = np.empty(d.shape)
+    _native.falloff(d.ctypes.data, d.size, 5.0, 4.0, 3.0, out.ctypes.data)
+    return out
+
+
+def use_native_falloff() -> None:
+    """The terrain's falloff in C from now on, where the extension is built (bit for bit the Python one's)."""
+    from repro.model import libm
+    from repro.sim.steppers import _native
+
+    if _native is not None and hasattr(_native, "falloff"):
+        libm.FAST_FALLOFF = _falloff
+
+
 def rpy_rows(qpos: np.ndarray, offset: int = 3) -> np.ndarray:
     """physics.quat_to_rpy_array(qpos[:, offset:offset + 4]), in C where the extension is built (_native.rpy_rows:
     the same operations and the C library's atan2 and asin, ~10x faster than them through Python's math)."""
