@@ -8,6 +8,18 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def _haswell_capable() -> bool:
+    """x86-64 with AVX2 and FMA (Linux's /proc/cpuinfo): where OpenBLAS's Haswell kernels run."""
+    if _os.uname().machine != "x86_64":
+        return False
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return False
+    return "avx2" in flags and "fma" in flags
+
+
 def _pin_blas_kernel() -> None:
     """OpenBLAS (numpy's) picks its kernels by CPU, and the AVX-512 ones (SkylakeX: also this session's AMD
     EPYC) round differently from the AVX2 ones (Haswell) that every store and the report were made with:
@@ -15,14 +27,7 @@ def _pin_blas_kernel() -> None:
     stance feet with stance on contact) came out different here (the stop-time table's stance-on-contact
     rows, the pace gait's). So on x86-64 with AVX2 and FMA the Haswell kernels, unless OPENBLAS_CORETYPE is
     set; OpenBLAS reads it when numpy loads: where numpy was imported first, say so."""
-    if "OPENBLAS_CORETYPE" in _os.environ or _os.uname().machine != "x86_64":
-        return
-    try:
-        with open("/proc/cpuinfo") as f:
-            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
-    except OSError:
-        return
-    if "avx2" in flags and "fma" in flags:
+    if "OPENBLAS_CORETYPE" not in _os.environ and _haswell_capable():
         _os.environ["OPENBLAS_CORETYPE"] = "Haswell"
         import sys as _sys
 

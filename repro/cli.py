@@ -129,10 +129,10 @@ def schema() -> None:
 @app.command("list")
 def list_() -> None:
     """The experiments in experiments/ with their descriptions and run counts (an invalid file is shown as such)."""
-    from repro.api import resolve_experiments
-    from repro.config.experiment import grid_size, list_experiments, load_experiment
     from rich.table import Table
 
+    from repro.api import resolve_experiments
+    from repro.config.experiment import grid_size, list_experiments, load_experiment
     from repro.config.files import ConfigError
 
     table = Table("experiment", "runs", "description")

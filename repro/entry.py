@@ -9,8 +9,9 @@ Standard library only at import, so that it runs first:
   installed package's entry points, ~15 ms, for validating repro's own configs. Set the variable to an
   empty string to have them.
 - On the way out, `exit_now` runs the exit handlers (atexit: multiprocessing's, Ray's, temporary folders'
-  finalizers) and flushes the standard streams (Python's and the C library's), then ends the process without the interpreter's teardown
-  (freeing every module and object, the libraries' destructors: ~0.15 s after a run's imports). Every file
+  finalizers) and flushes the standard streams (Python's and the C library's), then ends the process
+  without the interpreter's teardown (freeing every module and object, the libraries' destructors: ~0.15 s
+  after a run's imports). Every file
   repro writes is closed before the command returns (the run store writes each file and renames it into
   place), so nothing is lost. With a non-daemon thread still running, or a stream that cannot be flushed,
   it exits the normal way instead.

@@ -3,7 +3,6 @@ store and the CLI, with the garbage collector off while they import (~70k object
 repro.collector), then frozen, so that no worker's collection scans them (and their pages stay shared)."""
 
 import gc
-
 import importlib
 
 gc.disable()

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from repro import _haswell_capable  # where the pin applies
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # the pace gait's singular pair (least squares) and four stance feet (stance on contact)
@@ -41,15 +43,7 @@ def _run(env_over: dict[str, str]) -> list[str]:
     return out.stdout.split()
 
 
-def _avx2() -> bool:
-    try:
-        flags = next(line for line in open("/proc/cpuinfo") if line.startswith("flags")).split()
-    except (OSError, StopIteration):
-        return False
-    return os.uname().machine == "x86_64" and "avx2" in flags and "fma" in flags
-
-
-@pytest.mark.skipif(not _avx2(), reason="the pin applies to x86-64 with AVX2 and FMA")
+@pytest.mark.skipif(not _haswell_capable(), reason="the pin applies to x86-64 with AVX2 and FMA")
 def test_least_squares_are_the_haswell_kernels_bits_whatever_the_cpu_picks():
     pinned = _run({})  # repro sets OPENBLAS_CORETYPE before numpy loads
     explicit = _run({"OPENBLAS_CORETYPE": "Haswell"})
@@ -63,7 +57,7 @@ def test_a_process_that_imported_numpy_first_is_told(tmp_path):
     env.pop("OPENBLAS_CORETYPE", None)
     out = subprocess.run([sys.executable, "-W", "always", "-c", "import numpy, repro"], capture_output=True, text=True,
                          env=env, cwd=ROOT, timeout=60)  # fmt: skip
-    if _avx2():
+    if _haswell_capable():
         assert "numpy was imported before repro" in out.stderr
     else:
         assert out.stderr == ""

@@ -24,13 +24,11 @@ def test_each_function_is_the_c_library_s_element_by_element():
     assert _bits(libm.arcsin(x)) == _bits(np.array([math.asin(v) for v in x]))
     assert _bits(libm.arctan2(y, x)) == _bits(np.array([math.atan2(a, b) for a, b in zip(y, x)]))
     assert _bits(libm.exp(-30 * d)) == _bits(np.array([math.exp(v) for v in -30 * d]))
-    for p in (3, 4, 5, 1.7):
-        assert _bits(libm.power(d, p)) == _bits(np.array([math.pow(v, p) for v in d]))
 
 
 def test_shapes_broadcast_as_numpy_s():
     col, row = np.linspace(0, 1, 5)[:, None], np.linspace(-1, 1, 7)[None, :]
-    assert libm.arctan2(col, row).shape == (5, 7) and libm.power(col, 5).shape == (5, 1)
+    assert libm.arctan2(col, row).shape == (5, 7) and libm.quintic_falloff(col).shape == (5, 1)
     assert libm.exp(np.zeros((0, 3))).shape == (0, 3)
 
 
@@ -46,7 +44,10 @@ def test_roll_pitch_yaw_of_rows_are_the_control_step_s():
 def test_the_terrain_falloff_is_the_polynomial_of_the_c_library_s_powers():
     """One pass per value against the array expression it replaces, with libm's powers."""
     d = np.concatenate([np.random.default_rng(6).uniform(0, 1, 3000), [0.0, 1.0, 0.5, 5e-324]])
-    want = 1 - 6 * libm.power(d, 5) + 15 * libm.power(d, 4) - 10 * libm.power(d, 3)
+    def power(p):  # the C library's pow, element by element
+        return np.array([math.pow(v, p) for v in d])
+
+    want = 1 - 6 * power(5) + 15 * power(4) - 10 * power(3)
     assert _bits(libm.quintic_falloff(d)) == _bits(want)
     assert libm.quintic_falloff(d.reshape(-1, 1)).shape == (d.size, 1)
 

@@ -105,7 +105,6 @@ def drawn_fields(spec: Randomize, cfg: RunConfig) -> dict[str, Conditions | Nois
     return out
 
 
-
 def draw_conditions(spec: Randomize, cfg: RunConfig) -> dict[str, Any]:
     """The run config's changes as JSON data (for model_validate): `conditions` and, if drawn, `noise`."""
     return {name: value.model_dump(mode="json") for name, value in drawn_fields(spec, cfg).items()}
@@ -122,9 +121,8 @@ def with_drawn_conditions(cfg: RunConfig) -> RunConfig:
     the changed config is validated, to raise the ValidationError a sweep reports."""
     if cfg.randomize is None:
         return cfg
-    changes = drawn_fields(cfg.randomize, cfg)
-    drawn = cfg.model_copy(update=changes)
+    drawn = cfg.model_copy(update=drawn_fields(cfg.randomize, cfg))
     try:
         return drawn._consistent()
     except ValueError:
-        return RunConfig.model_validate(cfg.model_dump(mode="json") | {k: v.model_dump(mode="json") for k, v in changes.items()})
+        return RunConfig.model_validate(cfg.model_dump(mode="json") | draw_conditions(cfg.randomize, cfg))

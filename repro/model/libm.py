@@ -1,4 +1,5 @@
-"""exp, pow, atan2 and asin over float64 arrays through the C library's functions (Python's math), not numpy's.
+"""exp, atan2, asin and the terrain falloff's pow over float64 arrays through the C library's functions (Python's
+math), not numpy's.
 
 numpy computes these (and log) with its own SIMD code where the CPU has AVX-512 (its X86_V4 / AVX512_ICL
 dispatch, e.g. this AMD EPYC machine of 21 Dec) and with the C library's functions elsewhere, and the two
@@ -30,11 +31,6 @@ def _each(f, *arrays: np.ndarray) -> np.ndarray:
 
 def exp(x: np.ndarray) -> np.ndarray:
     return _each(math.exp, x)
-
-
-def power(x: np.ndarray, p: float) -> np.ndarray:
-    """x ** p, as numpy's power gives it where it calls the C library's pow (without AVX-512)."""
-    return _each(math.pow, x, np.float64(p))
 
 
 def _quintic_falloff(d: float) -> float:
