@@ -1,5 +1,12 @@
 """The optional C part: the control step (repro/control/_native.c). Everything else is in pyproject.toml.
 
+An in-place build (what `pip install -e` runs) also compiles repro's modules to bytecode beside their
+sources, as pip does for every package it installs as files (it skips an editable install's, whose
+sources stay in the work tree). A `repro` process then reads the bytecode instead of compiling ~370 kB
+of source (~0.1 s here), also where PYTHONDONTWRITEBYTECODE=1 keeps Python from writing it. The files are
+checked against their source's hash at import (a changed source is compiled again, in memory only where
+that variable is set), and __pycache__ is in .gitignore.
+
 `optional=True`: without a C compiler the install still succeeds and runs use the Python references
 (`repro bench` and the run summaries say which control step ran; the test suite fails, as the README
 promises the extension). The header the C source includes (the parameter struct, its parser, the shared
@@ -35,6 +42,19 @@ class StrictBuildExt(build_ext):
             ext.include_dirs.append(str(generated.parent))
             ext.define_macros.append(("NATIVE_SOURCE_HASH", f'"{table.source_hash()}"'))
         super().build_extensions()
+
+    def run(self) -> None:
+        super().run()
+        if self.inplace:
+            _compile_package()
+
+
+def _compile_package() -> None:
+    import compileall
+    import py_compile
+
+    compileall.compile_dir(str(ROOT / "repro"), quiet=1,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)  # fmt: skip
 
 
 setup(

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Iterable
 
 from rich.console import Console
-from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.text import Text
 
@@ -116,11 +115,13 @@ def run_experiment(
         try:
             results = _executor(executor, jobs, pending, store, recorder() if record else None, address)
             with Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
+                # plain text columns: rich's markup parse loads its emoji table (~3 ms a process)
+                TextColumn("{task.description}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
+                TextColumn("elapsed", markup=False), TimeElapsedColumn(), TextColumn("left", markup=False),
+                TimeRemainingColumn(),
                 console=console, transient=False, refresh_per_second=4,  # each refresh draws the bar: CPU the sweep needs
             ) as progress:  # fmt: skip
-                task = progress.add_task(f"{escape(name)}: runs", total=len(planned), completed=len(done))
+                task = progress.add_task(f"{name}: runs", total=len(planned), completed=len(done))
                 for summary in results:
                     o = outcomes[summary["experiment"]]
                     o.ran += 1

@@ -199,35 +199,63 @@ def per_run(n_runs: int, duration: float, tree: Path | None = None) -> dict[str,
             "mj_step_ms": 1000 * statistics.median(p for _, _, p in rows)}  # fmt: skip
 
 
+# repro's own modules compiled from their source at every import, as where no bytecode was written for them
+# (an editable install before setup.py compiled them, a changed source) on a Python that writes none
+_FROM_SOURCE = """import importlib.machinery as _m
+_get_code = _m.SourceFileLoader.get_code
+def _from_source(self, fullname):
+    if fullname.split(".")[0] != "repro":
+        return _get_code(self, fullname)
+    path = self.get_filename(fullname)
+    return self.source_to_code(self.get_data(path), path)
+_m.SourceFileLoader.get_code = _from_source
+"""
+
+
 def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
     """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats), three
     times per repeat on a fresh model cache: cold (it compiles the model: what the first run after a code
-    change costs), warm (it loads it), and warm with Python's bytecode cache on. This machine sets
-    PYTHONDONTWRITEBYTECODE=1, so every process compiles repro's own modules from source (~0.12 s); a
-    default Python caches them, here in a bytecode folder of the bench's own (PYTHONPYCACHEPREFIX), filled
-    by one process before the repeats."""
-    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_bytecode": []}
-    with tempfile.TemporaryDirectory() as pyc:
-        bytecode = {"PYTHONPYCACHEPREFIX": pyc, "PYTHONDONTWRITEBYTECODE": ""}
-        with tempfile.TemporaryDirectory() as tmp:  # fills the bytecode folder
-            _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", tmp], tree,
-                    {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), **bytecode})  # fmt: skip
-        for _ in range(repeats):
-            with tempfile.TemporaryDirectory() as tmp:
-                for case in times:
-                    env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), **(bytecode if case == "warm_bytecode" else {})}
-                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    t0 = time.perf_counter()
-                    _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree, env)
-                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    times[case].append((time.perf_counter() - t0,
-                                        after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
+    change costs), warm (it loads it), and warm from source: repro's own modules compiled from source at
+    import (~370 kB; what every process did here before setup.py compiled them at install, this machine
+    setting PYTHONDONTWRITEBYTECODE=1). The libraries' bytecode is pip's in every case."""
+    root = tree if tree is not None else Path(__file__).resolve().parent.parent
+    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_from_source": []}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            for case in times:
+                env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), "PYTHONDONTWRITEBYTECODE": "1"}
+                code = (_FROM_SOURCE if case == "warm_from_source" else "") + _ONE_RUN
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                _python(code, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree, env)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                times[case].append((time.perf_counter() - t0,
+                                    after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
     out: dict[str, Any] = {"repeats": repeats}
     for case, rows in times.items():
         out[f"{case}_wall_s"] = statistics.median(w for w, _ in rows)
         out[f"{case}_cpu_s"] = statistics.median(c for _, c in rows)
+    # bytecode beside the sources that matches them (setup.py's, checked by hash): what "warm" read
+    out["bytecode_modules"] = sum(1 for f in (root / "repro").rglob("*.py") if _compiled(f))
+    out["modules"] = sum(1 for _ in (root / "repro").rglob("*.py"))
     out["wall_s"], out["cpu_s"] = out["warm_wall_s"], out["warm_cpu_s"]
     return out
+
+
+def _compiled(source: Path) -> bool:
+    """Whether source has bytecode beside it that Python would use (its hash or its timestamp matches)."""
+    import importlib.util
+
+    try:
+        data = Path(importlib.util.cache_from_source(str(source))).read_bytes()
+    except OSError:
+        return False
+    flags = int.from_bytes(data[4:8], "little")
+    if flags & 1:  # hash-based: the source's hash
+        return data[8:16] == importlib.util.source_hash(source.read_bytes())
+    st = source.stat()
+    return int.from_bytes(data[8:12], "little") == int(st.st_mtime) & 0xFFFFFFFF and \
+        int.from_bytes(data[12:16], "little") == st.st_size & 0xFFFFFFFF
 
 
 _PLANNING = r"""

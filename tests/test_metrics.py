@@ -4,6 +4,7 @@ stop-time fraction), and metric changes that recompute summaries without re-simu
 
 import json
 import math
+import warnings
 
 import mujoco
 import numpy as np
@@ -16,7 +17,7 @@ from repro.config.schema import RunConfig
 from repro.control.gait import LEG_NAMES
 from repro.metrics import metrics_version
 from repro.metrics.events import IMPACT_WINDOW_S, first_contacts, impulse
-from repro.metrics.summary import METRICS, RunData, episode_metrics
+from repro.metrics.summary import METRICS, RunData, episode_metrics, median
 from repro.model.terrain import TerrainSurface
 from repro.sim.contacts import COLUMNS, contact_cols, contact_table
 from repro.sim.episode import run_episode
@@ -299,3 +300,22 @@ def test_touchdowns_and_impact_windows_equal_their_loop_definitions():
         rows = np.concatenate([rows, [0, n - 1, max(n - n_window, 0)]])
         for a, b in zip(window_peaks(force, rows, n_window), _window_peaks_loop(force, rows, n_window)):
             assert a.tobytes() == b.tobytes(), (trial, rows, n_window)
+
+
+def test_median_is_numpy_s_median_bit_for_bit():
+    """The stance-load median (summary.median, which avoids numpy.ma's import) against np.median itself on
+    odd and even counts, ties, signed zeros, infinities and NaNs of both signs."""
+    rng = np.random.default_rng(7)
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan, 1e-310, 5.0, 5.0])
+    cases = [np.array([x]) for x in special] + [np.array([0.0, -0.0]), np.array([-0.0, 0.0]), np.array([np.inf, -np.inf])]
+    for n in list(range(1, 40)) + [255, 256, 1001]:
+        for _ in range(20):
+            values = rng.choice([rng.normal(size=n), rng.integers(-3, 3, size=n).astype(float) * 0.0 + rng.integers(0, 3, size=n)])
+            if rng.random() < 0.5:
+                values[rng.random(n) < 0.2] = rng.choice(special)
+            cases.append(values)
+    for x in cases:
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():  # inf - inf: both warn, both give NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            want, got = np.float64(np.median(x)), np.float64(median(x))
+        assert want.tobytes() == got.tobytes(), (x, want, got)

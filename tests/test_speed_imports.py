@@ -15,10 +15,10 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ["pandas", "pyarrow", "dm_control", "mujoco", "matplotlib", "rerun", "optuna", "ray", "dm_control.mjcf"]
 
 
-def _imported_by(code: str) -> dict[str, bool]:
+def _imported_by(code: str, modules: list[str] = HEAVY) -> dict[str, bool]:
     env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable")
     # printed at exit: the `repro` command ends its process in its exit handlers (repro.entry.exit_now)
-    probe = (f"import atexit, sys, json\natexit.register(lambda: print(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}})))\n"
+    probe = (f"import atexit, sys, json\natexit.register(lambda: print(json.dumps({{m: m in sys.modules for m in {modules!r}}})))\n"
              f"{code}\n")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -98,3 +98,20 @@ except SystemExit as exc:
     assert not got["pandas"] and not got["pyarrow"]
     assert len(list(tmp_path.glob("flat-trot/*/timeseries.parquet"))) == 1
     assert pd.read_parquet(tmp_path / "flat-trot" / "summary.parquet")["status"].tolist() == ["ok"]
+
+
+def test_the_one_run_command_imports_no_pool_and_no_library_part_it_does_not_use(tmp_path):
+    """`repro run` of one run (the console script's function) runs in its own process: no multiprocessing
+    (a sweep's pool), no numpy.ma (np.median's NaN check: repro.metrics.summary.median), no rich emoji
+    table (the progress bar's columns are plain text). A sweep's command does import multiprocessing."""
+    not_needed = ["multiprocessing", "concurrent.futures.process", "numpy.ma", "rich._emoji_codes"]
+    code = f"""
+import sys
+from repro.entry import main
+sys.argv = ["repro", "run", "flat-trot", "--no-record", "--duration", "0.3", "--out", {str(tmp_path)!r}]
+main()
+"""
+    got = _imported_by(code, not_needed + ["mujoco"])
+    assert got.pop("mujoco")  # it ran
+    assert not any(got.values()), got
+    assert len(list(tmp_path.glob("flat-trot/*/manifest.json"))) == 1

@@ -166,10 +166,23 @@ class RunData:
             fn = c[contact_cols("fn")[leg]]
             peaks, rises = window_peaks(fn, td, n_window)
             mask = self.stance_rows(leg, *STEADY_LOAD_STANCE)
-            load = float(np.median(self.contact_window[contact_cols("fn")[leg]][mask])) if mask.any() else np.nan
+            load = median(self.contact_window[contact_cols("fn")[leg]][mask]) if mask.any() else np.nan
             vz = np.abs(c[contact_cols("vz")[leg]][td])
             parts.append((np.full(len(td), leg), td, t[td] - lo_t, vz, peaks, rises / dt, np.full(len(td), load)))
         return Touchdowns(*(np.concatenate([p[i] for p in parts]) for i in range(7)))
+
+
+def median(x: np.ndarray) -> float:
+    """np.median of a non-empty 1-D float array, the way np.median computes it (the same partition, the
+    middle value, or the two middle ones' mean, as np.mean sums and divides; the last value after the
+    partition if it is NaN), without the import of numpy.ma that np.median's NaN check makes (~8 ms a process)."""
+    n = x.size
+    part = np.partition(x, [n // 2, -1] if n % 2 else [n // 2 - 1, n // 2, -1])
+    if np.isnan(part[-1]):
+        return float(part[-1])
+    m = n // 2
+    # np.mean's sum starts from 0.0 (so -0.0 comes out +0.0), then divides by the count
+    return float(0.0 + part[m]) if n % 2 else float((0.0 + part[m - 1] + part[m]) / 2)
 
 
 def _mean(x: np.ndarray) -> float:

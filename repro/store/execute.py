@@ -12,7 +12,7 @@ import json
 import os
 import traceback
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable
@@ -184,6 +184,8 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
+    from concurrent.futures import ProcessPoolExecutor  # multiprocessing's import: only where a pool runs
+
     ctx = pool_context()
     workers, recycle = max(1, min(jobs, len(runs))), RECORDED_RUNS_PER_WORKER if record else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=recycle,

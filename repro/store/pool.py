@@ -10,14 +10,14 @@ never given the main module's path.)
 
 from __future__ import annotations
 
-from multiprocessing import get_context
-
 PRELOAD = ["repro.preload"]  # the simulation, the store and the CLI, collector off while they import
 
 
 def pool_context():
     # forkserver: workers fork from a clean server that has already imported the simulation (fast start,
     # no fork of this process, which may hold threads: rich's progress refresh).
+    from multiprocessing import get_context  # here: a one-run command never imports multiprocessing (~8 ms)
+
     ctx = get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)
     return ctx

@@ -9,7 +9,6 @@ neither do the tables.
 from __future__ import annotations
 
 import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -73,6 +72,8 @@ def _map(fn: Callable[[str], dict | None], items: list[str], jobs: int) -> Itera
     if jobs <= 1 or len(items) < PARALLEL_FROM:
         yield from map(fn, items)
         return
+    from concurrent.futures import ProcessPoolExecutor  # multiprocessing's import: only where a pool runs
+
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         yield from pool.map(fn, items, chunksize=8)
 
