@@ -19,7 +19,8 @@ measures another checkout the same way, for before/after figures in one session)
   sweep, apart, in a fresh process: the part of a sweep's start-up that grows with its runs.
 - `one_run`: `repro run flat-trot --no-record` as a whole process (a fresh store), wall and CPU, on a cold
   model cache (it compiles) and then a warm one (it loads the compiled model), and warm again with
-  Python's bytecode cache on (this machine turns it off: PYTHONDONTWRITEBYTECODE=1).
+  repro's modules compiled from source (no bytecode: this machine sets PYTHONDONTWRITEBYTECODE=1); and
+  the floor under it: the libraries' imports alone, and the run's mj_step time.
 """
 
 from __future__ import annotations
@@ -212,29 +213,62 @@ _m.SourceFileLoader.get_code = _from_source
 """
 
 
+# the third-party and standard modules a one-run process imported, in its order, and nothing else: the
+# floor under what repro's own code costs in that process
+_LIBRARIES = """import importlib, json, os, sys
+os.environ["MUJOCO_GL"] = "disable"
+for name in json.load(open(sys.argv[1])):
+    if name.split(".")[0] not in ("repro", "__main__", "__mp_main__") and name not in sys.modules:
+        try:
+            importlib.import_module(name)
+        except Exception:  # an alias or a module made under another name: imported by its parent
+            pass
+print(len(sys.modules), flush=True)
+os._exit(0)  # as the command ends (repro.entry.exit_now): without the interpreter's teardown
+"""
+
+
 def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
     """`repro run flat-trot --no-record` into a fresh store, as a whole process (median of repeats), three
     times per repeat on a fresh model cache: cold (it compiles the model: what the first run after a code
     change costs), warm (it loads it), and warm from source: repro's own modules compiled from source at
     import (~370 kB; what every process did here before setup.py compiled them at install, this machine
-    setting PYTHONDONTWRITEBYTECODE=1). The libraries' bytecode is pip's in every case."""
+    setting PYTHONDONTWRITEBYTECODE=1). The libraries' bytecode is pip's in every case. And the floor
+    under it: `libraries`, a process that imports the modules a one-run process imported (every one not
+    repro's, in its order) and does nothing else, and the run's own mj_step time (`physics`)."""
     root = tree if tree is not None else Path(__file__).resolve().parent.parent
-    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_from_source": []}
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            for case in times:
-                env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), "PYTHONDONTWRITEBYTECODE": "1"}
-                code = (_FROM_SOURCE if case == "warm_from_source" else "") + _ONE_RUN
-                before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t0 = time.perf_counter()
-                _python(code, ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)], tree, env)
-                after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                times[case].append((time.perf_counter() - t0,
-                                    after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
+    times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_from_source": [], "libraries": []}
+    physics: list[float] = []
+    with tempfile.TemporaryDirectory() as probe:
+        listed, cache = Path(probe) / "modules.json", {"REPRO_MODEL_CACHE": str(Path(probe) / "models")}
+        _python(_ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(probe) / "cold")], tree, cache)
+        # a warm process's modules (a cold one also imports dm_control's MJCF builder, to compile the model)
+        _python(f"import atexit, json, sys\natexit.register(lambda: json.dump(list(sys.modules), open({str(listed)!r}, 'w')))\n"
+                + _ONE_RUN, ["run", "flat-trot", "--no-record", "--out", str(Path(probe) / "warm")], tree, cache)  # fmt: skip
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                for case in times:
+                    env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), "PYTHONDONTWRITEBYTECODE": "1"}
+                    code, args = (_FROM_SOURCE if case == "warm_from_source" else "") + _ONE_RUN, \
+                        ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)]
+                    if case == "libraries":
+                        code, args = _LIBRARIES, [str(listed)]
+                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    t0 = time.perf_counter()
+                    _python(code, args, tree, env)
+                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    times[case].append((time.perf_counter() - t0,
+                                        after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime))
+                summary = next((Path(tmp) / "warm" / "flat-trot").glob("*/summary.json"))
+                physics.append(json.loads(summary.read_text())["physics_wall_time_s"])
     out: dict[str, Any] = {"repeats": repeats}
     for case, rows in times.items():
         out[f"{case}_wall_s"] = statistics.median(w for w, _ in rows)
         out[f"{case}_cpu_s"] = statistics.median(c for _, c in rows)
+    out["physics_s"] = statistics.median(physics)
+    # what is left to repro in the warm process: its wall time less the libraries' imports and mj_step,
+    # per repeat (the three were measured within seconds of each other), median
+    out["repro_wall_s"] = statistics.median(w - lw - ph for (w, _), (lw, _), ph in zip(times["warm"], times["libraries"], physics))
     # bytecode beside the sources that matches them (setup.py's, checked by hash): what "warm" read
     out["bytecode_modules"] = sum(1 for f in (root / "repro").rglob("*.py") if _compiled(f))
     out["modules"] = sum(1 for _ in (root / "repro").rglob("*.py"))

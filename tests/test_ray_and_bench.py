@@ -102,6 +102,9 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
         assert row["runs"] == runs and set(row["statuses"]) <= {"ok", "fell"} and row["steady_cpu_s"] > 0
         assert row["mj_step_cpu_s"] > 0 and row["mj_step_share_pct"] > 0 and row["startup_s"] > 0
     assert sweep["per_run"]["run_cpu_ms"] > sweep["per_run"]["overhead_cpu_ms"] > 0 and sweep["one_run"]["cpu_s"] > 0
+    one = sweep["one_run"]  # the floor: a process of the libraries alone runs, and the run's mj_step took time
+    assert one["libraries_wall_s"] > 0 and one["physics_s"] > 0 and 0 < one["modules"] >= one["bytecode_modules"]
+    assert "the floor under it" in res.output
     for row in data["recording"]:  # a recorded run wrote a real file; times are positive, never asserted as speeds
         assert row["pairs"] == 2 and row["file_mb"] > 0.01 and row["run_wall_s"] > 0 and row["write_alone_s"] > 0
         assert row["build_parts_s"] > 0 and row["rerun_alone_s"] > 0
