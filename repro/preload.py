@@ -1,5 +1,6 @@
-"""What the fork server imports before it forks workers (repro.store.pool.PRELOAD): the simulation, the run
-store and the CLI, with the garbage collector off while they import (~70k objects, no garbage: see
+"""What the fork server imports before it forks workers (repro.store.pool.PRELOAD): the simulation and the
+run store (and, after this, the CLI where it is the main module: repro.store.pool.preload), with the
+garbage collector off while they import (~70k objects, no garbage: see
 repro.collector), then frozen, so that no worker's collection scans them (and their pages stay shared)."""
 
 import gc
@@ -7,9 +8,8 @@ import importlib
 
 gc.disable()
 try:
-    # each on its own, as the fork server tries each preload; the CLI: a worker runs the main module (the
-    # console script, `from repro.entry import main`) again after its fork, see repro.store.pool
-    for _name in ("repro.store.execute", "repro.sim.episode", "repro.cli"):
+    # each on its own, as the fork server tries each preload
+    for _name in ("repro.store.execute", "repro.sim.episode"):
         try:
             importlib.import_module(_name)
         except ImportError:

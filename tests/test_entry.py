@@ -116,6 +116,22 @@ def test_settle_does_nothing_where_the_collector_was_not_held(tmp_path):
 def test_the_fork_server_preload_imports_with_the_collector_off_then_frozen(tmp_path):
     out = _python("import gc, sys\nimport repro.preload\nfrom repro.store import runstore\n"
                   "print(gc.isenabled(), gc.get_freeze_count() > 0, 'repro.sim.episode' in sys.modules,"
-                  " 'repro.store.execute' in sys.modules, 'repro.cli' in sys.modules,"
+                  " 'repro.store.execute' in sys.modules, 'repro.cli' not in sys.modules,"
                   " runstore._versions.cache_info().currsize == 1)", tmp_path)  # fmt: skip
     assert out.stdout.split() == ["True"] * 6  # and the provenance's fixed part is there for every worker
+
+
+def test_the_fork_server_imports_the_cli_only_where_it_is_the_main_module(tmp_path):
+    """A worker runs the main module again after its fork: the console script's is repro.entry (standard
+    library only), `python -m repro.cli`'s the CLI, which the server then preloads."""
+    script = _python("import sys\nsys.argv = ['repro']\nfrom repro.store.pool import preload\nprint(preload())", tmp_path)
+    assert script.stdout.split() == ["['repro.preload']"]
+    from repro.store import pool
+
+    main = sys.modules["__main__"]
+    spec = main.__spec__
+    try:  # as `python -m repro.cli` runs: the main module's spec names the CLI
+        main.__spec__ = type("Spec", (), {"name": "repro.cli"})()
+        assert pool.preload() == ["repro.preload", "repro.cli"]
+    finally:
+        main.__spec__ = spec

@@ -1,16 +1,25 @@
 """The local worker pool's processes: forked from a fork server that has imported the simulation once.
 
 Standard library only, so that `repro run` can start the server first thing, before its own imports
-and the sweep's planning (~0.7 s of the server's imports then overlap them on another core). The
-server also imports the CLI: each worker runs the main module again after its fork (multiprocessing's
-spawn preparation): for the `repro` script that is `from repro.entry import main` (standard library
-only), for `python -m repro.cli` the CLI, which then finds the module imported (repro.preload). (`"__main__"` in the preload would not do it on CPython 3.11: the fork server is
-never given the main module's path.)
+and the sweep's planning (~0.6 s of the server's imports then overlap them on another core). After its
+fork a worker runs the main module again (multiprocessing's spawn preparation): for the `repro` script
+that is `from repro.entry import main` (standard library only), so the server does not import the CLI
+(typer, rich: ~0.08 s on its way to the first fork); for `python -m repro.cli` it is the CLI, which the
+server then imports too, so that its second run costs nothing. (`"__main__"` in the preload would not
+do it on CPython 3.11: the fork server is never given the main module's path.)
 """
 
 from __future__ import annotations
 
-PRELOAD = ["repro.preload"]  # the simulation, the store and the CLI, collector off while they import
+PRELOAD = ["repro.preload"]  # the simulation and the store, collector off while they import
+
+
+def preload() -> list[str]:
+    """What the server imports: PRELOAD, and the CLI where it is this process's main module."""
+    import sys
+
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    return PRELOAD + (["repro.cli"] if spec is not None and spec.name == "repro.cli" else [])
 
 
 def pool_context():
@@ -19,7 +28,7 @@ def pool_context():
     from multiprocessing import get_context  # here: a one-run command never imports multiprocessing (~8 ms)
 
     ctx = get_context("forkserver")
-    ctx.set_forkserver_preload(PRELOAD)
+    ctx.set_forkserver_preload(preload())
     return ctx
 
 
