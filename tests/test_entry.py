@@ -135,3 +135,15 @@ def test_the_fork_server_imports_the_cli_only_where_it_is_the_main_module(tmp_pa
         assert pool.preload() == ["repro.preload", "repro.cli"]
     finally:
         main.__spec__ = spec
+
+
+def test_the_first_run_s_provenance_is_computed_beside_it_and_the_same(tmp_path):
+    """prepare_provenance starts the code and platform part on a thread (the first run of a process);
+    provenance() waits for it and gives what computing it there gives; once it is known, no thread."""
+    out = _python("from repro.store import runstore\nrunstore.prepare_provenance()\nthread = runstore._preparing\n"
+                  "got = runstore.provenance(runstore.now())\nthread_done = not thread.is_alive()\n"
+                  "runstore._versions.cache_clear()\nwant = runstore._versions()\n"
+                  "runstore._preparing = None\nrunstore.prepare_provenance()\n"
+                  "print(thread.daemon, thread_done, {k: got[k] for k in want} == want, runstore._preparing is None)",
+                  tmp_path)  # fmt: skip
+    assert out.stdout.split() == ["True"] * 4, out.stderr

@@ -183,3 +183,27 @@ def test_an_episode_on_a_spare_data_equals_one_on_a_new_data():
     model, _ = models.scene_model(cfg)
     a, b = models.take_data(key, model), models.take_data(key, model)
     assert a is not b
+
+
+def test_a_simulation_model_is_the_rendered_one_without_its_textures():
+    """compile_scene drops the textures (drawn only; 1.97 MB every run would copy) unless asked: the two
+    compiles differ in the textures, the materials' references to them and the names' layout (the
+    textures' names are gone), nothing else; the textured one is what Fig. 5 renders."""
+    texture_fields = {"ntex", "ntexdata", "mat_texid", "nbuffer", "signature"}
+    names = {"nnames", "nnames_map", "names_map"}
+    for terrain in ("flat", {"kind": "uneven", "height": 0.3}, "plane"):
+        cfg = _cfg(terrain, 3)
+        plain, _ = models.compile_scene(cfg)
+        drawn, _ = models.compile_scene(cfg, textures=True)
+        assert plain.ntex == 0 and drawn.ntex == 2 and drawn.ntexdata > 1_900_000 > 40 * plain.nbuffer
+        differ = set(_differ(plain, drawn))
+        assert texture_fields <= differ  # the textures are gone
+        unexpected = {k for k in differ - texture_fields - names if not k.startswith(("tex_", "name_"))}
+        assert unexpected == set(), unexpected
+        # the names that moved, by name: every object that has one is found the same
+        import mujoco
+
+        for obj, count in ((mujoco.mjtObj.mjOBJ_BODY, plain.nbody), (mujoco.mjtObj.mjOBJ_GEOM, plain.ngeom),
+                           (mujoco.mjtObj.mjOBJ_ACTUATOR, plain.nu), (mujoco.mjtObj.mjOBJ_SENSOR, plain.nsensor),
+                           (mujoco.mjtObj.mjOBJ_MATERIAL, plain.nmat), (mujoco.mjtObj.mjOBJ_SITE, plain.nsite)):  # fmt: skip
+            assert [mujoco.mj_id2name(plain, obj, i) for i in range(count)] == [mujoco.mj_id2name(drawn, obj, i) for i in range(count)]

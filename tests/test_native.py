@@ -7,6 +7,8 @@ that falls and a timestep that diverges. Not skipped without the extension: the 
 (tests/test_native_kernels.py says why it is missing or stale).
 """
 
+import sys
+
 import pytest
 
 from repro.config.schema import RunConfig
@@ -172,3 +174,54 @@ def test_a_fall_and_a_divergence_replay_what_the_loop_did_not_capture(loops):
     diverged = _both({"robot": {"torque_limit": 1e12}, "controller": {"swing_pd": {"kp": 1e10, "kd": 1e8}}})
     _assert_same(*diverged)
     assert diverged[1].status == "diverged" and not loops[-1]._capturing
+
+
+def test_other_threads_run_while_the_c_loop_steps(monkeypatch):
+    """The C loop releases the GIL (it calls no Python): a thread counting in Python advances while the
+    loop's call runs, as the first run's provenance does beside it (repro.store.runstore.prepare_provenance)."""
+    import threading
+
+    from repro.sim import native_loop
+
+    seen = []
+
+    class Watched:  # the extension module, its run watched by a counting thread
+        def __init__(self, module):
+            self._module = module
+
+        def __getattr__(self, name):
+            return getattr(self._module, name)
+
+        def run(self, *args):
+            count, stop = [0], threading.Event()
+
+            def counter() -> None:
+                while not stop.is_set():
+                    count[0] += 1
+
+            thread = threading.Thread(target=counter, daemon=True)
+            interval = sys.getswitchinterval()
+            # a waiting thread asks for the GIL only after 0.5 s: with the GIL held through the call, the
+            # counter cannot move between the two reads around it
+            sys.setswitchinterval(0.5)
+            try:
+                thread.start()
+                before = count[0]
+                out = self._module.run(*args)
+                seen.append(count[0] - before)
+            finally:
+                stop.set()
+                thread.join()
+                sys.setswitchinterval(interval)
+            return out
+
+    original = native_loop.NativeLoop.__init__
+
+    def init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        self._native = Watched(self._native)
+
+    monkeypatch.setattr(native_loop.NativeLoop, "__init__", init)
+    result = run_episode(RunConfig.model_validate({"duration": 2.0, "stats_start": 0.5}), backend="native")
+    assert result.backend == "native" and len(seen) == 1
+    assert seen[0] > 1000, seen

@@ -624,6 +624,12 @@ class Times(Strict):
     times: list[float] = Field(min_length=1, description="factors applied to the base value")
 
 
+def _empty_list() -> list:
+    """`list` itself as a default factory would cost every process ~3 ms: pydantic reads the factory's
+    signature, and a builtin's is parsed from its text by the tokenizer, whose patterns compile then."""
+    return []
+
+
 class ExperimentConfig(Strict):
     """A YAML experiment: a base run and its sweep forms; the run grid is the product of the `sweep` grid,
     the `zip` rows and the `one_at_a_time` variants (each form that is absent counts as one point)."""
@@ -644,7 +650,7 @@ class ExperimentConfig(Strict):
                                           "value; the base is run once as the reference"
     )
     include: list[Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_\-]*$")]] = Field(
-        default_factory=list, description="names of other experiments in experiments/ whose runs belong here"
+        default_factory=_empty_list, description="names of other experiments in experiments/ whose runs belong here"
     )
 
     @field_validator("one_at_a_time", mode="before")

@@ -551,10 +551,14 @@ static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     s->k = k0;
     s->physics = 0.0;
     int code;
+    /* The loop calls no Python (its step hands a period to Python by returning): other threads run
+     * meanwhile (the first run's provenance, repro.store.execute), as they do in the bindings' mj_step. */
+    Py_BEGIN_ALLOW_THREADS
     guard_on(&guard, s, &escape);
     if (setjmp(escape) == 0) code = loop_steps(c, s, k1);
     else code = LOOP_ERROR;
     guard_off(&guard);
+    Py_END_ALLOW_THREADS
     if (code == LOOP_ERROR) return Py_BuildValue("(lids)", s->k, code, s->physics, loop_message);
     return Py_BuildValue("(lidO)", s->k, code, s->physics, Py_None);
 }

@@ -370,7 +370,7 @@ def fig5_snapshots(data: RunsData, seed: int = 0, fraction: float = 0.8) -> Figu
             continue
         ts = data.timeseries("controller-comparison", r.run_id)
         i = int(fraction * (len(ts) - 1))
-        physics, surface = make_physics(data.config("controller-comparison", r.run_id))
+        physics, surface = make_physics(data.config("controller-comparison", r.run_id), textures=True)
         _set_state(physics, ts.iloc[i])
         try:
             img, step = _snapshot(physics, surface, ts.iloc[i])

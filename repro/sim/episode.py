@@ -26,7 +26,7 @@ from repro.control.controllers import make_controller
 from repro.model.robot import foot_clearance, nominal_joint_angles
 from repro.model.terrain import TerrainSurface
 from repro.sim.conditions import apply_to_model, latency_steps, push_forces
-from repro.sim.models import give_back, scene_model, structure_key, take_data
+from repro.sim.models import compile_scene, give_back, scene_model, structure_key, take_data
 from repro.sim.contacts import ContactLog, episode_contact_arrays
 from repro.sim.engines import make_engine
 from repro.sim.native_loop import DIVERGED, DONE, FELL, PYTHON, NativeLoop
@@ -56,14 +56,15 @@ class EpisodeResult:
     contacts_arrays: dict[str, np.ndarray] | None = None
 
 
-def make_physics(cfg: RunConfig) -> tuple["QuadrupedPhysics", TerrainSurface]:
+def make_physics(cfg: RunConfig, textures: bool = False) -> tuple["QuadrupedPhysics", TerrainSurface]:
     """The compiled scene with the run's drawn conditions written into the model: a copy of the model
-    this process compiled for the run's structure, with the run's ground written in (repro.sim.models)."""
+    this process compiled for the run's structure, with the run's ground written in (repro.sim.models);
+    with `textures` (to render it), a compile of its own with the scene's textures."""
     from dm_control.mujoco import wrapper  # here: an episode itself never imports dm_control
 
     from repro.sim.physics import QuadrupedPhysics
 
-    model, terrain = scene_model(cfg)
+    model, terrain = compile_scene(cfg, textures=True) if textures else scene_model(cfg)
     physics = QuadrupedPhysics.from_model(wrapper.MjModel(model))
     apply_to_model(physics.model.ptr, physics.data.ptr, cfg.conditions)
     return physics, terrain

@@ -76,13 +76,26 @@ def structure_key(cfg: RunConfig) -> str:
     return json.dumps(blob, sort_keys=True)
 
 
-def compile_scene(cfg: RunConfig) -> tuple[mujoco.MjModel, TerrainSurface]:
-    """A fresh compile of the run's scene (the reference the cache must equal)."""
+def compile_scene(cfg: RunConfig, textures: bool = False) -> tuple[mujoco.MjModel, TerrainSurface]:
+    """A fresh compile of the run's scene (the reference the cache must equal). Without its textures unless
+    asked: they are only drawn (the sky and the ground's checker: 1.97 MB of a 2.0 MB model), and every run
+    copies its model; a rendering (Fig. 5) compiles the scene with them. Nothing else of the model differs
+    (tests/test_models.py)."""
     from repro.model.scene import build_scene  # dm_control's MJCF: imported only when a structure is new
 
     scene = build_scene(cfg)
+    if not textures:
+        _drop_textures(scene.mjcf_model)
     model = mujoco.MjModel.from_xml_string(scene.mjcf_model.to_xml_string(), scene.mjcf_model.get_assets())
     return model, scene.terrain
+
+
+def _drop_textures(root) -> None:
+    """Every texture of an MJCF tree (dm_control's), and the materials' references to them."""
+    for material in root.find_all("material"):
+        material.texture = None
+    for texture in root.find_all("texture"):
+        texture.remove()
 
 
 def scene_model(cfg: RunConfig, key: str | None = None) -> tuple[mujoco.MjModel, TerrainSurface]:

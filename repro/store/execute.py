@@ -27,7 +27,9 @@ from repro.config.schema import RunConfig
 from repro.metrics import metrics_version
 from repro.metrics.summary import episode_metrics
 from repro.store.pool import pool_context, start_fork_server
-from repro.store.runstore import CONTACTS_FILE, RECORDING_FILE, RunStore, now, provenance, run_id, write_parquet
+from repro.store.runstore import (
+    CONTACTS_FILE, RECORDING_FILE, RunStore, now, prepare_provenance, provenance, run_id, write_parquet,
+)  # fmt: skip
 from repro.store.refresh import is_stale
 from repro.store.summary_table import table_rows, write_summary_tables
 
@@ -96,6 +98,7 @@ def execute_run(experiment: str, cfg_json: dict[str, Any], root: str, axes: dict
         cfg = RunConfig.model_validate(cfg_json)  # in this worker: its plug-ins must import here (e.g. on Ray)
         from repro.sim.episode import run_episode  # here: a sweep's driver never simulates (the workers preload it)
 
+        prepare_provenance()  # beside the episode, where this process has not got it yet
         result = run_episode(cfg)
         summary = build_summary(experiment, cfg, result, axes)
         # extra files of the run folder, each written by a function of its path

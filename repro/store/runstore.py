@@ -97,8 +97,26 @@ def _git_state() -> tuple[str | None, bool | None]:
         return None, None
 
 
+def prepare_provenance() -> None:
+    """Start the provenance's code and platform part (_versions: ~10 ms, git and the platform's lookups
+    mostly waiting on programs) on a thread, where this process has not got it yet (its first run; a
+    sweep's workers have it from the fork server): it overlaps the episode, whose C loop lets other
+    threads run. provenance() waits for it."""
+    global _preparing
+    if _preparing is None and not _versions.cache_info().currsize:
+        import threading
+
+        _preparing = threading.Thread(target=_versions, name="repro-provenance", daemon=True)
+        _preparing.start()
+
+
+_preparing = None  # the thread of prepare_provenance, once started
+
+
 def provenance(started: datetime) -> dict[str, Any]:
     """Where and with what a run ran: the same for every run of a process but its start time and worker."""
+    if _preparing is not None:
+        _preparing.join()  # then _versions() is cached (or, if the thread failed, computed here)
     return _versions() | {
         "worker": f"{platform.node()}:{os.getpid()}",  # which machine and process ran it (Ray: which node)
         "started_utc": started.astimezone(timezone.utc).isoformat(timespec="seconds"),
