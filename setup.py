@@ -4,8 +4,9 @@ An in-place build (what `pip install -e` runs) also compiles repro's modules to 
 sources, as pip does for every package it installs as files (it skips an editable install's, whose
 sources stay in the work tree). A `repro` process then reads the bytecode instead of compiling ~370 kB
 of source (~0.1 s here), also where PYTHONDONTWRITEBYTECODE=1 keeps Python from writing it. The files are
-checked against their source's hash at import (a changed source is compiled again, in memory only where
-that variable is set), and __pycache__ is in .gitignore.
+checked against their source's hash at import: a source changed since (an edit, a checkout) is compiled
+again, in memory only where that variable is set, until the next in-place build
+(`python setup.py build_ext --inplace` or the install) writes it. __pycache__ is in .gitignore.
 
 `optional=True`: without a C compiler the install still succeeds and runs use the Python references
 (`repro bench` and the run summaries say which control step ran; the test suite fails, as the README
@@ -53,8 +54,9 @@ def _compile_package() -> None:
     import compileall
     import py_compile
 
-    compileall.compile_dir(str(ROOT / "repro"), quiet=1,
-                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)  # fmt: skip
+    if not compileall.compile_dir(str(ROOT / "repro"), quiet=1,
+                                  invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH):  # fmt: skip
+        raise SystemExit("repro: a module did not compile (its error is above)")
 
 
 setup(

@@ -215,7 +215,8 @@ _m.SourceFileLoader.get_code = _from_source
 
 # the third-party and standard modules a one-run process imported, in its order, and nothing else: the
 # floor under what repro's own code costs in that process
-_LIBRARIES = """import importlib, json, os, sys
+_LIBRARIES = """import atexit, gc, importlib, json, os, sys
+gc.disable()  # as the command imports (repro.collector.hold)
 os.environ["MUJOCO_GL"] = "disable"
 for name in json.load(open(sys.argv[1])):
     if name.split(".")[0] not in ("repro", "__main__", "__mp_main__") and name not in sys.modules:
@@ -224,7 +225,8 @@ for name in json.load(open(sys.argv[1])):
         except Exception:  # an alias or a module made under another name: imported by its parent
             pass
 print(len(sys.modules), flush=True)
-os._exit(0)  # as the command ends (repro.entry.exit_now): without the interpreter's teardown
+atexit._run_exitfuncs()  # as the command ends (repro.entry.exit_now): its exit handlers, no teardown
+os._exit(0)
 """
 
 
@@ -235,7 +237,9 @@ def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
     import (~370 kB; what every process did here before setup.py compiled them at install, this machine
     setting PYTHONDONTWRITEBYTECODE=1). The libraries' bytecode is pip's in every case. And the floor
     under it: `libraries`, a process that imports the modules a one-run process imported (every one not
-    repro's, in its order) and does nothing else, and the run's own mj_step time (`physics`)."""
+    repro's, in its order, the collector off as the command has it) and does nothing else, and the run's
+    own mj_step time (`physics`). What is beyond the two (`beyond_floor_wall_s`) is repro's code and the
+    library work it calls: pydantic building the config models, typer's parse, MuJoCo loading the model."""
     root = tree if tree is not None else Path(__file__).resolve().parent.parent
     times: dict[str, list[tuple[float, float]]] = {"cold": [], "warm": [], "warm_from_source": [], "libraries": []}
     physics: list[float] = []
@@ -266,9 +270,9 @@ def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
         out[f"{case}_wall_s"] = statistics.median(w for w, _ in rows)
         out[f"{case}_cpu_s"] = statistics.median(c for _, c in rows)
     out["physics_s"] = statistics.median(physics)
-    # what is left to repro in the warm process: its wall time less the libraries' imports and mj_step,
+    # what is beyond the floor in the warm process: its wall time less the libraries' imports and mj_step,
     # per repeat (the three were measured within seconds of each other), median
-    out["repro_wall_s"] = statistics.median(w - lw - ph for (w, _), (lw, _), ph in zip(times["warm"], times["libraries"], physics))
+    out["beyond_floor_wall_s"] = statistics.median(w - lw - ph for (w, _), (lw, _), ph in zip(times["warm"], times["libraries"], physics))
     # bytecode beside the sources that matches them (setup.py's, checked by hash): what "warm" read
     out["bytecode_modules"] = sum(1 for f in (root / "repro").rglob("*.py") if _compiled(f))
     out["modules"] = sum(1 for _ in (root / "repro").rglob("*.py"))

@@ -93,6 +93,6 @@ def print_sweep(s: dict[str, Any], console: Console) -> None:
                   f"{o['cold_wall_s']:.2f} s wall, {o['cold_cpu_s']:.2f} s CPU compiling it")  # fmt: skip
     if "libraries_wall_s" in o:
         console.print(f"  the floor under it: the libraries' imports alone {o['libraries_wall_s']:.2f} s, its mj_step "
-                      f"{o['physics_s']:.2f} s; repro's own part {o['repro_wall_s']:.2f} s; with repro's modules "
+                      f"{o['physics_s']:.2f} s; beyond them (repro and what it calls) {o['beyond_floor_wall_s']:.2f} s; with repro's modules "
                       f"compiled from source {o['warm_from_source_wall_s']:.2f} s (bytecode for "
                       f"{o['bytecode_modules']} of {o['modules']} modules)")  # fmt: skip

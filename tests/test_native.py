@@ -139,6 +139,56 @@ def test_a_mujoco_error_in_the_c_loop_raises_as_the_bindings_do(monkeypatch):
     assert handler.value == before
 
 
+def test_c_loops_on_two_threads_keep_the_error_handler_and_catch_their_own_errors(monkeypatch):
+    """The loop runs without the GIL, so two threads' loops overlap: libmujoco's (process-wide) error handler
+    is ours while any is in flight and the one before after the last; an error in one thread's loop raises
+    there while the other's runs on to the same result as alone."""
+    import ctypes
+    import threading
+
+    import mujoco
+
+    from repro.sim import episode
+    from repro.sim.native_loop import mujoco_functions
+
+    handler = ctypes.c_void_p.from_address(mujoco_functions()[0]["user_error"])
+    before = handler.value
+    build = episode.episode_physics
+
+    def broken_for_seed_1(cfg):  # an integrator MuJoCo does not know: mju_error in mj_step
+        physics, terrain = build(cfg)
+        if cfg.seed == 1:
+            physics.model.ptr.opt.integrator = 17
+        return physics, terrain
+
+    monkeypatch.setattr(episode, "episode_physics", broken_for_seed_1)
+    good = RunConfig.model_validate(SHORT | {"duration": 3.0})
+    alone = run_episode(good, backend="native")
+    out: dict[str, object] = {}
+
+    def run(name: str, cfg: RunConfig) -> None:
+        try:
+            out[name] = run_episode(cfg, backend="native")
+        except Exception as exc:  # noqa: BLE001 (compared below)
+            out[name] = exc
+
+    for _ in range(5):
+        # two good loops that overlap (the second starts while the first runs: each installs and restores
+        # the handler) and one that fails at its first step, each on its own thread
+        cases = {"good": good, "also good": good, "bad": good.model_copy(update={"seed": 1})}
+        threads = [threading.Thread(target=run, args=item) for item in cases.items()]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert isinstance(out["bad"], mujoco.FatalError) and "invalid integrator" in str(out["bad"])
+        for name in ("good", "also good"):
+            assert out[name].status == alone.status
+            for col, values in alone.timeseries_arrays.items():
+                assert values.tobytes() == out[name].timeseries_arrays[col].tobytes(), (name, col)
+        assert handler.value == before
+
+
 @pytest.fixture()
 def loops(monkeypatch):
     """The C loops the episodes run, kept in order (to read what each one captured)."""
@@ -208,7 +258,7 @@ def test_other_threads_run_while_the_c_loop_steps(monkeypatch):
                 thread.start()
                 before = count[0]
                 out = self._module.run(*args)
-                seen.append(count[0] - before)
+                seen.append((count[0] - before, out[2]))  # out[2]: the call's seconds in mj_step
             finally:
                 stop.set()
                 thread.join()
@@ -224,4 +274,8 @@ def test_other_threads_run_while_the_c_loop_steps(monkeypatch):
     monkeypatch.setattr(native_loop.NativeLoop, "__init__", init)
     result = run_episode(RunConfig.model_validate({"duration": 2.0, "stats_start": 0.5}), backend="native")
     assert result.backend == "native" and len(seen) == 1
-    assert seen[0] > 1000, seen
+    (counted, physics), = seen
+    # a call far shorter than the switch interval (mj_step is most of it): had it held the GIL, the
+    # counter could not have been handed it before the second read
+    assert physics < 0.25
+    assert counted > 1000, seen

@@ -455,23 +455,31 @@ static void loop_error(const char *msg) {
 }
 
 /* Our handler and escape point for the length of one call into libmujoco (setjmp stays in the caller,
- * whose frame must live while the escape point is set): installed, then restored as they were. */
+ * whose frame must live while the escape point is set). The escape point is the thread's own; the handler
+ * (mju_user_error) is the process's: installed by the first of our calls in flight, on any thread, and
+ * restored by the last. guard_on and guard_off run with the GIL held, which keeps the count; the loop
+ * between them may run without it, beside another thread's call. */
 typedef struct {
-    ErrorHandler *handler, saved;
+    ErrorHandler *handler;
     jmp_buf *outer;
 } Guard;
 
+static long guard_depth;          /* our calls in flight, all threads (read and changed with the GIL) */
+static ErrorHandler guard_saved;  /* the handler the first of them replaced */
+
 static void guard_on(Guard *g, const LoopState *s, jmp_buf *escape) {
     g->handler = (ErrorHandler *)s->p.user_error;
-    g->saved = *g->handler;
     g->outer = loop_escape;
     loop_escape = escape;
-    if (g->saved != loop_error) loop_previous = g->saved;
-    *g->handler = loop_error;
+    if (guard_depth++ == 0) {
+        guard_saved = *g->handler;
+        if (guard_saved != loop_error) loop_previous = guard_saved;
+        *g->handler = loop_error;
+    }
 }
 
 static void guard_off(const Guard *g) {
-    *g->handler = g->saved;
+    if (--guard_depth == 0) *g->handler = guard_saved;
     loop_escape = g->outer;
 }
 
@@ -552,13 +560,14 @@ static PyObject *run(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     s->physics = 0.0;
     int code;
     /* The loop calls no Python (its step hands a period to Python by returning): other threads run
-     * meanwhile (the first run's provenance, repro.store.execute), as they do in the bindings' mj_step. */
-    Py_BEGIN_ALLOW_THREADS
+     * meanwhile (the first run's provenance, repro.store.runstore.prepare_provenance). The guard is
+     * set and restored with the GIL held (see Guard). */
     guard_on(&guard, s, &escape);
+    Py_BEGIN_ALLOW_THREADS
     if (setjmp(escape) == 0) code = loop_steps(c, s, k1);
     else code = LOOP_ERROR;
-    guard_off(&guard);
     Py_END_ALLOW_THREADS
+    guard_off(&guard);
     if (code == LOOP_ERROR) return Py_BuildValue("(lids)", s->k, code, s->physics, loop_message);
     return Py_BuildValue("(lidO)", s->k, code, s->physics, Py_None);
 }

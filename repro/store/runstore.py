@@ -101,7 +101,8 @@ def prepare_provenance() -> None:
     """Start the provenance's code and platform part (_versions: ~10 ms, git and the platform's lookups
     mostly waiting on programs) on a thread, where this process has not got it yet (its first run; a
     sweep's workers have it from the fork server): it overlaps the episode, whose C loop lets other
-    threads run. provenance() waits for it."""
+    threads run. provenance() waits for it. The thread's own Python (~2 ms: the package metadata lookup)
+    takes turns with the episode's, so that first run's wall time may count it."""
     global _preparing
     if _preparing is None and not _versions.cache_info().currsize:
         import threading
