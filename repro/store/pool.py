@@ -4,7 +4,7 @@ Standard library only, so that `repro run` can start the server first thing, bef
 and the sweep's planning (~0.6 s of the server's imports then overlap them on another core). After its
 fork a worker runs the main module again (multiprocessing's spawn preparation): for the `repro` script
 that is `from repro.entry import main` (standard library only), so the server does not import the CLI
-(typer, rich: ~0.08 s on its way to the first fork); for `python -m repro.cli` it is the CLI, which the
+(typer, rich: ~50 ms on its way to the first fork); for `python -m repro.cli` it is the CLI, which the
 server then imports too, so that a worker's run of it finds typer and rich imported (it runs the module's
 own body again, and Python warns once a worker that repro.cli is in sys.modules already). (`"__main__"` in the preload would not
 do it on CPython 3.11: the fork server is never given the main module's path.)
