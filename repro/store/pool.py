@@ -6,8 +6,9 @@ fork a worker runs the main module again (multiprocessing's spawn preparation): 
 that is `from repro.entry import main` (standard library only), so the server does not import the CLI
 (typer, rich: ~50 ms on its way to the first fork); for `python -m repro.cli` it is the CLI, which the
 server then imports too, so that a worker's run of it finds typer and rich imported (it runs the module's
-own body again, and Python warns once a worker that repro.cli is in sys.modules already). (`"__main__"` in the preload would not
-do it on CPython 3.11: the fork server is never given the main module's path.)
+own body again, and Python warns once a worker that repro.cli is in sys.modules already).
+(`"__main__"` in the preload would not do it on CPython 3.11: the fork server is never given the main
+module's path.)
 """
 
 from __future__ import annotations
