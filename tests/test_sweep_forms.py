@@ -128,3 +128,48 @@ def test_the_run_limit_counts_every_form(tmp_path):
                                           r"limit of 10"):
         load_experiment(str(path), max_runs=10)
     assert len(expand(load_experiment(str(path), max_runs=12), max_runs=12)) == 12
+
+
+def _validated_in_full(exp) -> list[RunConfig]:
+    """The reference of _expand's seed path: every point's config validated from its own data."""
+    import json
+
+    from repro.config.experiment import set_dotted, sweep_points
+    from repro.config.randomize import with_drawn_conditions
+
+    base = json.dumps(exp.base.model_dump(mode="json"))
+    out = []
+    for point in sweep_points(exp):
+        data = json.loads(base)
+        for axis, value in point.items():
+            set_dotted(data, axis, value)
+        out.append(with_drawn_conditions(RunConfig.model_validate(data)))
+    return out
+
+
+def test_points_that_differ_in_their_seed_are_the_fully_validated_configs(tmp_path):
+    """_expand validates a point once per rest of it and sets the seed on a copy: on every shipped
+    experiment (seeds with controllers, heights, gains, engines, pushes), a seed sweep with --seeds and
+    --set, a seed in a zip, and seeds that are not plain (refused or coerced as full validation does),
+    the same configs, dumps and run ids as validating each point."""
+    import repro.config.experiment as experiment
+    from repro.config.files import EXPERIMENTS_DIR
+
+    exps = [load_experiment(str(p)) for p in sorted(EXPERIMENTS_DIR.glob("*.yaml"))]
+    exps.append(with_overrides(load_experiment("terrain-sweep"), seeds=7, sets=["swing.step_length=0.15"]))
+    exps.append(load_experiment(str(_write(tmp_path, "zipped", "name: zipped\nbase: {randomize: nominal, duration: 2.0, terrain: {kind: uneven}}\n"
+                                           "zip: {seed: [3, 4, 5], terrain.height: [0.2, 0.25, 0.3]}\n"
+                                           "sweep: {controller.name: [proposed, trajectory]}\n"))))
+    exps.append(load_experiment(str(_write(tmp_path, "floats", "name: floats\nbase: {duration: 2.0}\nsweep: {seed: [1.0, 2, 3]}\n"))))
+    n = 0
+    for exp in exps:
+        experiment._EXPANDED.clear()
+        fast, full = [r.config for r in expand(exp)], _validated_in_full(exp)
+        assert len(fast) == len(full) > 0, exp.name
+        for a, b in zip(fast, full):
+            assert repr(a) == repr(b) and a.model_dump(mode="json") == b.model_dump(mode="json"), exp.name
+            assert run_id(a) == run_id(b)
+        n += len(fast)
+    assert n > 3000
+    with pytest.raises(ConfigError, match="seed"):  # a boolean is not a seed, as full validation says
+        expand(load_experiment(str(_write(tmp_path, "bad", "name: bad\nbase: {duration: 2.0}\nsweep: {seed: [1, true]}\n"))))

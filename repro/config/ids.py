@@ -22,12 +22,14 @@ def config_dict(cfg: RunConfig) -> dict[str, Any]:
 _IDS: dict[int, tuple[weakref.ref, str]] = {}
 
 
-def run_id(cfg: RunConfig) -> str:
+def run_id(cfg: RunConfig, dumped: dict[str, Any] | None = None) -> str:
+    """`dumped`: config_dict(cfg), where the caller has it already (a sweep's expansion)."""
     key = id(cfg)
     hit = _IDS.get(key)
     if hit is not None and hit[0]() is cfg:
         return hit[1]
-    blob = json.dumps({"config": config_dict(cfg), "code": code_version()}, sort_keys=True, separators=(",", ":"))
+    config = config_dict(cfg) if dumped is None else dumped
+    blob = json.dumps({"config": config, "code": code_version()}, sort_keys=True, separators=(",", ":"))
     rid = hashlib.sha256(blob.encode()).hexdigest()[:16]
     _IDS[key] = (weakref.ref(cfg, lambda _ref, key=key: _IDS.pop(key, None)), rid)
     return rid
