@@ -173,3 +173,16 @@ def test_points_that_differ_in_their_seed_are_the_fully_validated_configs(tmp_pa
     assert n > 3000
     with pytest.raises(ConfigError, match="seed"):  # a boolean is not a seed, as full validation says
         expand(load_experiment(str(_write(tmp_path, "bad", "name: bad\nbase: {duration: 2.0}\nsweep: {seed: [1, true]}\n"))))
+
+
+@pytest.mark.parametrize("forms, message", [
+    ("sweep: {seed: [1, 2], duration: [2.0, -1.0]}", r"sweep point \(seed=1, duration=-1.0\): duration"),  # the first bad point
+    ("sweep: {seed: [1, 2], duration: [2020-01-01]}", r"sweep point \(seed=1, duration=datetime.date"),  # a YAML date
+    ("sweep: {seed: [1], duration: [2, 2.0]}", "are the same run"),  # two rests, one resolved config
+    ("sweep: {seed: [999999], duration: [2.0]}", "is a training seed"),
+])  # fmt: skip
+def test_a_point_with_a_plain_seed_is_refused_as_validating_it_whole_refuses_it(tmp_path, forms, message):
+    """The seed path's errors: a bad rest of a point, a value JSON cannot write (validated whole), two
+    points that are one run, a seed of `repro tune`'s: each a one-line ConfigError naming the point."""
+    with pytest.raises(ConfigError, match=message):
+        expand(load_experiment(str(_write(tmp_path, "bad", f"name: bad\nbase: {{duration: 4.0}}\n{forms}\n"))))

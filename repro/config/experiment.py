@@ -271,6 +271,13 @@ def expand(
     return [PlannedRun(r.experiment, r.config, dict(r.axes)) for r in runs]
 
 
+def _json_scalars(value: Any) -> bool:
+    """A string, number, boolean or null, or a list of them: what JSON writes so that no two differ alike."""
+    if isinstance(value, list):
+        return all(_json_scalars(v) for v in value)
+    return value is None or type(value) in (str, int, float, bool)
+
+
 def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, max_runs: int) -> list[PlannedRun]:
     check_grid(exp, source, lines, max_runs)
     form_of = exp.axes
@@ -288,8 +295,12 @@ def _expand(exp: ExperimentConfig, source: str, lines: dict[tuple, int] | None, 
     validated: dict[str, RunConfig] = {}
     for point in sweep_points(exp):
         seed = point.get("seed")
-        plain = "seed" in point and type(seed) is int and 0 <= seed < 2**31
-        rest = {a: v for a, v in point.items() if a != "seed"} if plain else point
+        rest = {a: v for a, v in point.items() if a != "seed"}
+        # the rest's JSON is its key: only of values whose JSON tells them apart (no mapping, whose keys
+        # JSON makes strings; no date or other YAML type JSON has not), else the point is validated whole
+        plain = ("seed" in point and type(seed) is int and 0 <= seed < 2**31
+                 and all(_json_scalars(v) for v in rest.values()))  # fmt: skip
+        rest = rest if plain else point
         rest_key = json.dumps(rest, sort_keys=True) if plain else None
         try:
             cfg = validated.get(rest_key) if plain else None
