@@ -253,10 +253,9 @@ def one_run(repeats: int = 5, tree: Path | None = None) -> dict[str, Any]:
             with tempfile.TemporaryDirectory() as tmp:
                 for case in times:
                     env = {"REPRO_MODEL_CACHE": str(Path(tmp) / "models"), "PYTHONDONTWRITEBYTECODE": "1"}
-                    code, args = (_FROM_SOURCE if case == "warm_from_source" else "") + _ONE_RUN, \
-                        ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)]
-                    if case == "libraries":
-                        code, args = _LIBRARIES, [str(listed)]
+                    run = ["run", "flat-trot", "--no-record", "--out", str(Path(tmp) / case)]
+                    code, args = {"warm_from_source": (_FROM_SOURCE + _ONE_RUN, run),
+                                  "libraries": (_LIBRARIES, [str(listed)])}.get(case, (_ONE_RUN, run))  # fmt: skip
                     before = resource.getrusage(resource.RUSAGE_CHILDREN)
                     t0 = time.perf_counter()
                     _python(code, args, tree, env)

@@ -556,8 +556,7 @@ class RunStore:
         encoding releases the GIL, so what holds the GIL (the table's conversion, the YAML) is done
         first. Any error of a writer is raised here, and the run is then not complete."""
         config_text = config_yaml(cfg).encode()  # ASCII (YAML's and JSON's escapes): the bytes write_text wrote
-        # DataFrame.to_parquet(index=False) in two steps (GIL-bound, GIL-free), without dictionary pages:
-        # every float of a timeseries is distinct, and trying them cost 2/3 of the write and 0.5 MB.
+        # the table's file as buffers (`_encoded`: plain_parquet's for a run's tables), before the folder exists
         table = None if timeseries is None else _encoded(timeseries)
         with self._staged(experiment, summary["run_id"]) as tmp:
             if len(writers or {}) <= 1:  # one more file (a run's contacts): no thread to start for it
