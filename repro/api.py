@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable
-
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.text import Text
+from typing import TYPE_CHECKING, Iterable
 
 from repro.config.experiment import MAX_RUNS, PlannedRun, expand, grid_size, load_experiment, with_overrides
 from repro.config.files import ConfigError
 from repro.config.schema import ExperimentConfig, missing_engine
 from repro.collector import settle
 from repro.store.refresh import refresh_summaries
+from repro.progress import RunsProgress
 from repro.store.execute import (
     ExperimentOutcome,
+    in_process,
     is_failure,
     local_executor,
     plan_pending,
@@ -23,6 +21,9 @@ from repro.store.execute import (
     write_experiment_summary,
 )
 from repro.store.runstore import MANIFEST_FILE, RunStore, run_id
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 
 class Interrupted(Exception):
@@ -74,8 +75,8 @@ def run_experiment(
     max_runs: int = MAX_RUNS,
 ) -> list[ExperimentOutcome]:
     """Run every planned run that is not complete in the store. A damaged run (its manifest does not verify)
-    is redone, and said so on the console. Ctrl-C raises Interrupted once the runs in flight are written."""
-    console = console or Console(stderr=True)
+    is redone, and said so on the console (default: stderr). Ctrl-C raises Interrupted once the runs in
+    flight are written."""
     store = RunStore(out)
     experiments = resolve_experiments(name, duration, seeds, sets, max_runs)
     total = sum(grid_size(exp) for exp in experiments)
@@ -96,8 +97,13 @@ def run_experiment(
         if (missing := missing_engine(engine)) is not None:
             n = sum(run.config.physics.engine == engine for run in pending)
             raise ConfigError(f"{name}: {n} runs to do with physics.engine '{engine}', which {missing}")
-    for d in damaged:
-        console.print(Text("redoing damaged run ", style="yellow") + Text(d.line()), highlight=False, soft_wrap=True)
+    if damaged:
+        from rich.console import Console
+        from rich.text import Text
+
+        console = console or Console(stderr=True)
+        for d in damaged:
+            console.print(Text("redoing damaged run ", style="yellow") + Text(d.line()), highlight=False, soft_wrap=True)
     done, recomputed = refresh_summaries(store.root, done, jobs)  # a metric change re-simulates nothing
     outcomes = {
         exp.name: ExperimentOutcome(exp.name, total=0, reused=0, ran=0) for exp in experiments
@@ -114,21 +120,15 @@ def run_experiment(
     if pending:
         try:
             results = _executor(executor, jobs, pending, store, recorder() if record else None, address)
-            with Progress(
-                # plain text columns: rich's markup parse loads its emoji table (~3 ms a process)
-                TextColumn("{task.description}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
-                TextColumn("elapsed", markup=False), TimeElapsedColumn(), TextColumn("left", markup=False),
-                TimeRemainingColumn(),
-                console=console, transient=False, refresh_per_second=4,  # each refresh draws the bar: CPU the sweep needs
-            ) as progress:  # fmt: skip
-                task = progress.add_task(f"{name}: runs", total=len(planned), completed=len(done))
+            here = executor == "local" and in_process(jobs, len(pending), record)  # the bar beside its physics
+            with RunsProgress(f"{name}: runs", len(planned), len(done), console, beside_physics=here) as progress:
                 for summary in results:
                     o = outcomes[summary["experiment"]]
                     o.ran += 1
                     o.summaries.append(summary)
                     if is_failure(summary):
                         o.failed.append(summary)
-                    progress.advance(task)
+                    progress.advance()
         except KeyboardInterrupt:  # the pool has let the runs in flight finish: count what is in the store
             finished = sum(1 for r in planned if (store.run_dir(r.experiment, run_id(r.config)) / MANIFEST_FILE).is_file())
             _write_summaries(store, experiments, planned)

@@ -4,15 +4,39 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
-from rich.console import Console
-from rich.text import Text
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.text import Text as RichText
+
+
+class _LazyConsole:
+    """A rich Console made on first use: a one-run `repro run` prints only at its end, by when its
+    progress bar has imported rich beside the physics (repro.progress), off the command's critical path."""
+
+    def __init__(self, **kwargs: Any):
+        self._kwargs, self._console = kwargs, None
+
+    def __getattr__(self, name: str) -> Any:
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._kwargs)
+        return getattr(self._console, name)
+
+
+def Text(*args: Any, **kwargs: Any) -> RichText:  # noqa: N802 - rich's Text, imported on first use
+    from rich.text import Text
+
+    return Text(*args, **kwargs)
+
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
-err = Console(stderr=True)
-out = Console()
+err: Console = _LazyConsole(stderr=True)  # type: ignore[assignment]
+out: Console = _LazyConsole()  # type: ignore[assignment]
 
 DEFAULT_RUNS = Path("runs")
 
@@ -75,7 +99,7 @@ def run(
     try:
         outcomes = run_experiment(
             experiment, out_dir, jobs or default_jobs(), force=force, record=record, duration=duration,
-            seeds=seeds, sets=set_, executor=executor, address=address, console=err,
+            seeds=seeds, sets=set_, executor=executor, address=address,
             max_runs=max_runs or MAX_RUNS,
         )  # fmt: skip
     except ConfigError as exc:

@@ -115,3 +115,29 @@ main()
     assert got.pop("mujoco")  # it ran
     assert not any(got.values()), got
     assert len(list(tmp_path.glob("flat-trot/*/manifest.json"))) == 1
+
+
+def test_the_one_run_command_imports_rich_beside_the_physics(tmp_path):
+    """`repro run` of one run: rich (the progress bar, the result line) is not imported before the episode's
+    C loop starts (repro.overlap, repro.progress), and the bar ends drawn in full."""
+    code = f"""
+import sys
+import repro.overlap as overlap
+seen = []
+starting = overlap.physics_starting
+def physics_starting():
+    seen.append(any(m == "rich" or m.startswith("rich.") for m in sys.modules))
+    starting()
+overlap.physics_starting = physics_starting
+import atexit
+atexit.register(lambda: print("rich before the physics:", seen[:1]))
+from repro.entry import main
+sys.argv = ["repro", "run", "flat-trot", "--no-record", "--duration", "0.3", "--out", {str(tmp_path)!r}]
+main()
+"""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable", COLUMNS="120")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert "rich before the physics: [False]" in out.stdout
+    assert "flat-trot: 1 runs (1 simulated, 0 reused)" in out.stdout
+    assert "flat-trot: runs" in out.stderr and "1/1" in out.stderr  # the bar, drawn at its end

@@ -7,8 +7,9 @@ the `mujoco` bindings load (the same file, so the same process-wide library), by
 
 What the bindings add around a call and this keeps: an `mju_error` raises `mujoco.FatalError` with
 MuJoCo's message (the C side installs an error handler for the length of the call and restores it);
-warnings go through MuJoCo's default handler in both, as with the bindings. What it drops: the
-bindings release the GIL during mj_step; this holds it (a worker runs one episode at a time).
+warnings go through MuJoCo's default handler in both, as with the bindings. Like the bindings around
+mj_step, it releases the GIL for the whole loop: work queued beside the physics (repro.overlap) starts
+then, on another thread.
 
 tests/test_native.py runs whole episodes on both loops, bit for bit.
 """
@@ -25,6 +26,7 @@ import mujoco
 import numpy as np
 
 from repro import native_table as table
+from repro import overlap
 
 DONE, FELL, PYTHON, DIVERGED, ERROR = (table.LOOP_CODES[k] for k in
                                        ("LOOP_DONE", "LOOP_FELL", "LOOP_PYTHON", "LOOP_DIVERGED", "LOOP_ERROR"))  # fmt: skip
@@ -115,6 +117,7 @@ class NativeLoop:
     def run(self, k0: int, k1: int) -> tuple[int, int, float]:
         """(the step it ended at, DONE | FELL | PYTHON | DIVERGED, seconds in the physics steps).
         DONE ends at k1; the others at the step that fell, diverged, or needs the Python step."""
+        overlap.physics_starting()  # the C call below lets other threads run
         k, code, seconds, error = self._native.run(self._ctx, self._loop, k0, k1)
         if code == ERROR:
             raise mujoco.FatalError(error)

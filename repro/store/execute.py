@@ -183,7 +183,7 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
     """Yield summaries as local worker processes finish them (in-process for one job, unless it records
     more runs than a process should: see RECORDED_RUNS_PER_WORKER)."""
     record = bool(recorder)
-    if len(runs) <= 1 or (jobs <= 1 and not (record and len(runs) > RECORDED_RUNS_PER_WORKER)):
+    if in_process(jobs, len(runs), record):
         for run in runs:
             yield execute_run(run.experiment, run.config.model_dump(mode="json"), str(store.root), run.axes, recorder)
         return
@@ -212,6 +212,11 @@ def local_executor(jobs: int, runs: list[PlannedRun], store: RunStore, recorder:
             for fut in inflight:
                 fut.cancel()
             raise
+
+
+def in_process(jobs: int, n_runs: int, record: bool) -> bool:
+    """Whether local_executor runs these runs in this process (else in a pool of workers)."""
+    return n_runs <= 1 or (jobs <= 1 and not (record and n_runs > RECORDED_RUNS_PER_WORKER))
 
 
 def prestart_workers(jobs: int, n_runs: int) -> None:
