@@ -20,12 +20,20 @@ class _LazyConsole:
     def __init__(self, **kwargs: Any):
         self._kwargs, self._console = kwargs, None
 
-    def __getattr__(self, name: str) -> Any:
+    def get(self) -> Console:
         if self._console is None:
             from rich.console import Console
 
             self._console = Console(**self._kwargs)
-        return getattr(self._console, name)
+        return self._console
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.get(), name)
+
+
+def _real(console: Console) -> Console:
+    """The Console itself, for a function given one (rich also uses it as a context manager)."""
+    return console.get() if isinstance(console, _LazyConsole) else console
 
 
 def Text(*args: Any, **kwargs: Any) -> RichText:  # noqa: N802 - rich's Text, imported on first use
@@ -209,7 +217,7 @@ def tune(
     try:
         from repro.tune import tune as run_tune
 
-        lines = run_tune(spec, out_dir, workers, trials, study_dir, executor, address, gains_dir, err)
+        lines = run_tune(spec, out_dir, workers, trials, study_dir, executor, address, gains_dir, _real(err))
     except ConfigError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -345,7 +353,7 @@ def bench(
     from repro.bench_table import print_bench
 
     results = run_bench(quick=quick)
-    print_bench(results, out)
+    print_bench(results, _real(out))
     if json_out is not None:
         json_out.write_text(json.dumps(results, indent=2))
 
