@@ -103,8 +103,9 @@ except SystemExit as exc:
 def test_the_one_run_command_imports_no_pool_and_no_library_part_it_does_not_use(tmp_path):
     """`repro run` of one run (the console script's function) runs in its own process: no multiprocessing
     (a sweep's pool), no numpy.ma (np.median's NaN check: repro.metrics.summary.median), no rich emoji
-    table (the progress bar's columns are plain text). A sweep's command does import multiprocessing."""
-    not_needed = ["multiprocessing", "concurrent.futures.process", "numpy.ma", "rich._emoji_codes"]
+    table (the progress bar's columns are plain text), no asyncio or ssl (typing_extensions < 4.16 imported
+    asyncio for pydantic_core's deprecated functions). A sweep's command does import multiprocessing."""
+    not_needed = ["multiprocessing", "concurrent.futures.process", "numpy.ma", "rich._emoji_codes", "asyncio", "ssl"]
     code = f"""
 import sys
 from repro.entry import main
