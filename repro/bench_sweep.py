@@ -131,16 +131,18 @@ def _at(samples: list[tuple[float, float]], t: float) -> float:
     return samples[-1][1] if t > samples[-1][0] else samples[0][1]
 
 
-def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None) -> dict[str, Any]:
+def sweep(n_runs: int, duration: float, jobs: int = 2, tree: Path | None = None, folder: str | None = None) -> dict[str, Any]:
     """`repro run` of the sweep as a whole command, watched from this process: every 50 ms the CPU of each
     process of the command's tree (read from /proc; the watching takes ~0.7 ms of CPU a sample on this
     process, not the command's); the runs' finish times are their manifests' (written last); a fresh model
     cache (the first run of each worker compiles). The workers are the processes two levels below the
     command (under the fork server): their CPU over the window, per worker and second, is the share of a
     core they had, which turns mj_step's wall time into CPU; the command's whole CPU (driver, fork server,
-    workers) is the denominator of the share. Start-up: launch to the first finished run, less its time."""
+    workers) is the denominator of the share. Start-up: launch to the first finished run, less its time.
+    `folder`: where the run store and the model cache go (default: the system's temporary folder); the
+    share depends on its file system (a 20 s run writes 4.4 MB of tables: README, Speed)."""
     tick = os.sysconf("SC_CLK_TCK")
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
         exp, runs = _experiment(Path(tmp), n_runs, duration), Path(tmp) / "runs"
         env = dict(os.environ, REPRO_MODEL_CACHE=str(Path(tmp) / "models"))
         if tree is not None:
@@ -331,14 +333,26 @@ def planning(n_runs: int, duration: float = 5.0, repeats: int = 3, tree: Path | 
             "per_run_ms": 1000 * (expand_s + store_s) / n_runs, "pending": rows[0][3]}  # fmt: skip
 
 
+# a folder in memory (tmpfs), where the system has one: the long sweep again with its store there, since
+# the share moves with the store's file system (a 20 s run writes 4.4 MB of tables: README, Speed)
+MEMORY_FOLDER = "/dev/shm"
+
+
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:
+    in_memory = os.path.isdir(MEMORY_FOLDER) and os.access(MEMORY_FOLDER, os.W_OK | os.X_OK)
     if quick:
-        return {"sweep_long": sweep(8, 1.0, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
-                "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree),
-                "planning": planning(12, repeats=1, tree=tree)}  # fmt: skip
-    return {"sweep_long": sweep(90, 20.0, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
-            "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree),
-            "planning": planning(400, tree=tree)}  # fmt: skip
+        out = {"sweep_long": sweep(8, 1.0, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
+               "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree),
+               "planning": planning(12, repeats=1, tree=tree)}  # fmt: skip
+        long = (8, 1.0)
+    else:
+        out = {"sweep_long": sweep(90, 20.0, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
+               "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree),
+               "planning": planning(400, tree=tree)}  # fmt: skip
+        long = (90, 20.0)
+    if in_memory:
+        out["sweep_long_in_memory"] = sweep(*long, tree=tree, folder=MEMORY_FOLDER) | {"folder": MEMORY_FOLDER}
+    return out
 
 
 if __name__ == "__main__":  # python -m repro.bench_sweep [--quick] [--tree DIR]

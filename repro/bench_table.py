@@ -72,14 +72,17 @@ def print_sweep(s: dict[str, Any], console: Console) -> None:
               "core per worker", "start-up", "start-up CPU",
               title="sweeps, 2 workers, no recording, steady state (first to last finished run); "
                     "mj_step's CPU estimated from its wall time by the workers' share of a core")  # fmt: skip
+    pct = lambda v: "-" if v is None else f"{v:.0f} %"  # noqa: E731 (a window too short to measure)
     for key in ("sweep_long", "sweep_short"):
         row = s[key]
-        pct = lambda v: "-" if v is None else f"{v:.0f} %"  # noqa: E731 (a window too short to measure)
         t.add_row(f"{row['runs']} x {row['duration_s']:g} s", pct(row["mj_step_share_pct"]),
                   pct(row["mj_step_share_of_worker_wall_pct"]), f"{row['cpu_per_run_ms']:.1f} ms",
                   _f(row["runs_per_s"]), _f(row["runs_per_cpu_s"]), _f(row["core_share"]),
                   f"{row['startup_s']:.2f} s", f"{row['startup_cpu_s']:.2f} s")  # fmt: skip
     console.print(t)
+    if (m := s.get("sweep_long_in_memory")) is not None:  # where the system has a folder in memory (tmpfs)
+        console.print(f"store in {m['folder']} (in memory), {m['runs']} x {m['duration_s']:g} s: mj_step / CPU "
+                      f"{pct(m['mj_step_share_pct'])}, CPU per run {m['cpu_per_run_ms']:.1f} ms")  # fmt: skip
     p, o = s["per_run"], s["one_run"]
     console.print(f"per-run overhead outside mj_step ({p['runs']} runs of {p['duration_s']:g} s, one process, median): "
                   f"{p['overhead_cpu_ms']:.1f} ms CPU, {p['overhead_wall_ms']:.1f} ms wall (run {p['run_cpu_ms']:.1f} ms "

@@ -97,7 +97,12 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     assert data["worker_memory"]["worker_rss_small_mb"] > 50  # a worker holds at least the simulation's imports
     assert [r["terrain"] for r in data["recording"]] == ["flat", "uneven"]
     sweep = data["sweep"]  # issue 20: every run of each sweep finished; shares are fractions of measured times
-    for key, runs in (("sweep_long", 8), ("sweep_short", 12)):
+    import os
+
+    from repro.bench_sweep import MEMORY_FOLDER
+
+    keys = [("sweep_long", 8), ("sweep_short", 12)] + [("sweep_long_in_memory", 8)] * os.path.isdir(MEMORY_FOLDER)
+    for key, runs in keys:
         row = sweep[key]
         assert row["runs"] == runs and set(row["statuses"]) <= {"ok", "fell"} and row["steady_cpu_s"] > 0
         assert row["mj_step_cpu_s"] > 0 and row["mj_step_share_pct"] > 0 and row["startup_s"] > 0
@@ -105,6 +110,8 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
     one = sweep["one_run"]  # the floor: a process of the libraries alone runs, and the run's mj_step took time
     assert one["libraries_wall_s"] > 0 and one["physics_s"] > 0 and 0 < one["modules"] >= one["bytecode_modules"]
     assert "the floor under it" in res.output
+    if os.path.isdir(MEMORY_FOLDER):
+        assert f"store in {MEMORY_FOLDER}" in res.output
     for row in data["recording"]:  # a recorded run wrote a real file; times are positive, never asserted as speeds
         assert row["pairs"] == 2 and row["file_mb"] > 0.01 and row["run_wall_s"] > 0 and row["write_alone_s"] > 0
         assert row["build_parts_s"] > 0 and row["rerun_alone_s"] > 0
