@@ -2,8 +2,9 @@
 
 rich's import is ~25-30 ms of a one-run process of ~0.6 s. Where the runs execute in this process, the
 bar is built beside the first episode's physics (repro.overlap: on a thread, while the C loop has let go
-of the GIL), so it shows a few tens of ms into that run; where workers run them, this process only waits,
-and the bar starts at once. Either way it counts the same and ends drawn in full."""
+of the GIL), so it shows a few tens of ms into that run, or LATEST_START s after the runs began where no
+episode has entered the C loop by then (the Python step, Bullet); where workers run them, this process
+only waits, and the bar starts at once. Either way it counts the same and ends drawn in full."""
 
 from __future__ import annotations
 
@@ -17,6 +18,9 @@ if TYPE_CHECKING:
     from rich.progress import Progress
 
 
+LATEST_START = 0.25  # s: the bar's start where no episode's C loop has started it
+
+
 class RunsProgress:
     """`with RunsProgress(...) as bar: ... bar.advance()`: one bar of runs done out of `total`."""
 
@@ -28,11 +32,12 @@ class RunsProgress:
         self._progress: Progress | None = None
         self._task = None
         self._advanced = 0  # advances before the bar existed
+        self._closed = False  # __exit__ has run: a bar built after it stops itself
         self._build: overlap.Beside | None = None
 
     def __enter__(self) -> RunsProgress:
         if self._beside_physics:
-            self._build = overlap.beside_physics(self._start)
+            self._build = overlap.beside_physics(self._start, at_latest=LATEST_START)
         else:
             self._start()
         return self
@@ -51,6 +56,9 @@ class RunsProgress:
         )  # fmt: skip
         progress.start()
         with self._lock:
+            if self._closed:  # the block ended while this was building (a second Ctrl-C in its wait)
+                progress.stop()
+                return
             self._task = progress.add_task(self._description, total=self._total, completed=self._completed + self._advanced)
             self._progress = progress
 
@@ -61,8 +69,16 @@ class RunsProgress:
             else:
                 self._progress.advance(self._task)
 
-    def __exit__(self, *exc: object) -> None:
-        if self._build is not None:
-            self._build.result()  # the bar is up (built here if no episode started it)
-        if self._progress is not None:
-            self._progress.stop()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        try:
+            if self._build is not None:
+                try:
+                    self._build.result()  # the bar is up (built here if nothing started it)
+                except Exception:
+                    if exc_type is None:  # else the block's own exception goes on, not the bar's
+                        raise
+        finally:
+            with self._lock:
+                self._closed, progress = True, self._progress
+            if progress is not None:
+                progress.stop()

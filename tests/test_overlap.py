@@ -13,6 +13,14 @@ from repro import overlap
 from repro.progress import RunsProgress
 
 
+@pytest.fixture(autouse=True)
+def _empty_queue():
+    """A test that fails leaves no task for a later test's episode to start."""
+    yield
+    with overlap._lock:
+        overlap._queued.clear()
+
+
 def test_a_task_starts_on_a_thread_at_the_physics_and_gives_its_value():
     ran_on = []
     task = overlap.beside_physics(lambda: ran_on.append(threading.current_thread()) or 42)
@@ -75,14 +83,39 @@ def test_an_episode_starts_the_queued_task_and_it_runs_during_the_c_loop(monkeyp
 
     task = overlap.beside_physics(count)
     t0 = time.perf_counter()
-    result = run_episode(cfg)
-    stop.set()
+    try:
+        result = run_episode(cfg, backend="native")  # whatever $REPRO_BACKEND says: the C loop's case
+    finally:
+        stop.set()
     assert result.backend == "native"  # the C loop ran
     assert task.result() is not threading.main_thread()
     (enter, leave), *_ = spans
     assert leave - enter > 0.02, "the loop was too short to tell"
     assert t0 < marks[0]
     assert sum(enter < m < leave for m in marks) > 10
+
+
+def test_a_task_with_a_latest_start_starts_without_an_episode():
+    started = threading.Event()
+    task = overlap.beside_physics(lambda: started.set() or threading.current_thread(), at_latest=0.05)
+    assert started.wait(5.0)  # no episode: its timer started it
+    assert task.result() is not threading.main_thread()
+    overlap.physics_starting()  # off the queue: not started again
+
+
+def test_a_task_whose_thread_cannot_start_runs_in_the_caller(monkeypatch):
+    """A process at its thread limit: the episode goes on, and the task runs where its result is needed."""
+    ran_on = []
+    task = overlap.beside_physics(lambda: ran_on.append(threading.current_thread()))
+
+    def refuse(self):
+        raise RuntimeError("can't start new thread")
+
+    monkeypatch.setattr(threading.Thread, "start", refuse)
+    overlap.physics_starting()  # does not raise into the episode
+    monkeypatch.undo()
+    task.result()
+    assert ran_on == [threading.main_thread()]
 
 
 def _bar(beside_physics: bool) -> tuple[RunsProgress, io.StringIO]:
@@ -111,3 +144,35 @@ def test_the_bar_not_beside_the_physics_starts_at_once():
         assert bar._progress is not None
         bar.advance()
     assert "3/5" in buf.getvalue()
+
+
+def test_the_block_s_own_exception_is_not_replaced_by_the_bar_s():
+    def broken():
+        raise RuntimeError("no bar")
+
+    interrupted, ended = _bar(beside_physics=True)[0], _bar(beside_physics=True)[0]
+    interrupted._start = ended._start = broken  # the bar's build fails
+    with pytest.raises(KeyboardInterrupt):
+        with interrupted:
+            raise KeyboardInterrupt
+    with pytest.raises(RuntimeError, match="no bar"):  # a block that raised nothing: the bar's error
+        with ended:
+            pass
+
+
+def test_the_bar_starts_beside_the_physics_only_where_the_runs_execute_here(tmp_path, monkeypatch):
+    """repro.api: one run (in this process) -> beside the physics; a sweep on 2 workers -> at once."""
+    import repro.api as api
+
+    seen = []
+    real = api.RunsProgress
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["beside_physics"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(api, "RunsProgress", spy)
+    common = dict(record=False, duration=0.3)
+    api.run_experiment("flat-trot", tmp_path / "one", 2, **common)
+    api.run_experiment("flat-trot", tmp_path / "two", 2, seeds=2, **common)
+    assert seen == [True, False]

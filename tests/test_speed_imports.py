@@ -136,7 +136,7 @@ from repro.entry import main
 sys.argv = ["repro", "run", "flat-trot", "--no-record", "--duration", "0.3", "--out", {str(tmp_path)!r}]
 main()
 """
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable", COLUMNS="120")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable", COLUMNS="120", REPRO_BACKEND="auto")  # the C loop's case
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert "rich before the physics: [False]" in out.stdout
