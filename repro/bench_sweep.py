@@ -339,18 +339,16 @@ MEMORY_FOLDER = "/dev/shm"
 
 
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:
-    in_memory = os.path.isdir(MEMORY_FOLDER) and os.access(MEMORY_FOLDER, os.W_OK | os.X_OK)
+    long = (8, 1.0) if quick else (90, 20.0)
     if quick:
-        out = {"sweep_long": sweep(8, 1.0, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
+        out = {"sweep_long": sweep(*long, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
                "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree),
                "planning": planning(12, repeats=1, tree=tree)}  # fmt: skip
-        long = (8, 1.0)
     else:
-        out = {"sweep_long": sweep(90, 20.0, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
+        out = {"sweep_long": sweep(*long, tree=tree), "sweep_short": sweep(400, 5.0, tree=tree),
                "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree),
                "planning": planning(400, tree=tree)}  # fmt: skip
-        long = (90, 20.0)
-    if in_memory:
+    if os.path.isdir(MEMORY_FOLDER) and os.access(MEMORY_FOLDER, os.W_OK | os.X_OK):
         out["sweep_long_in_memory"] = sweep(*long, tree=tree, folder=MEMORY_FOLDER) | {"folder": MEMORY_FOLDER}
     return out
 
