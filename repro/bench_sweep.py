@@ -340,6 +340,9 @@ MEMORY_FOLDER = "/dev/shm"
 
 def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, Any]:
     long = (8, 1.0) if quick else (90, 20.0)
+    # the quick one in memory with longer runs: its window (first to last finished run) then spans several
+    # of the sampler's 50 ms steps; one of ~50 ms can show no worker CPU at all (seen in CI)
+    in_memory = (12, 4.0) if quick else long
     if quick:
         out = {"sweep_long": sweep(*long, tree=tree), "sweep_short": sweep(12, 0.5, tree=tree),
                "per_run": per_run(3, 0.5, tree=tree), "one_run": one_run(1, tree=tree),
@@ -349,7 +352,7 @@ def sweep_figures(quick: bool = False, tree: Path | None = None) -> dict[str, An
                "per_run": per_run(40, 5.0, tree=tree), "one_run": one_run(5, tree=tree),
                "planning": planning(400, tree=tree)}  # fmt: skip
     if os.path.isdir(MEMORY_FOLDER) and os.access(MEMORY_FOLDER, os.W_OK | os.X_OK):
-        out["sweep_long_in_memory"] = sweep(*long, tree=tree, folder=MEMORY_FOLDER) | {"folder": MEMORY_FOLDER}
+        out["sweep_long_in_memory"] = sweep(*in_memory, tree=tree, folder=MEMORY_FOLDER) | {"folder": MEMORY_FOLDER}
     return out
 
 

@@ -101,7 +101,7 @@ def test_bench_quick_prints_every_figure_and_writes_json(tmp_path):
 
     from repro.bench_sweep import MEMORY_FOLDER
 
-    keys = [("sweep_long", 8), ("sweep_short", 12)] + [("sweep_long_in_memory", 8)] * os.path.isdir(MEMORY_FOLDER)
+    keys = [("sweep_long", 8), ("sweep_short", 12)] + [("sweep_long_in_memory", 12)] * os.path.isdir(MEMORY_FOLDER)
     for key, runs in keys:
         row = sweep[key]
         assert row["runs"] == runs and set(row["statuses"]) <= {"ok", "fell"} and row["steady_cpu_s"] > 0
